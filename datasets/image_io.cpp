@@ -1,0 +1,173 @@
+#include "datasets/image_io.h"
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <vector>
+
+#include <unistd.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace vantage {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// A unique sibling name, so concurrent writers of different files never collide.
+std::string TempSibling(const std::string& path) {
+    static std::atomic<unsigned> counter{0};
+    const fs::path p(path);
+    std::ostringstream name;
+    name << "." << p.filename().string() << ".tmp" << ::getpid() << "_" << counter++
+         << p.extension().string();
+    return (p.parent_path() / name.str()).string();
+}
+
+void RenameOver(const std::string& tmp, const std::string& path) {
+    std::error_code ec;
+    fs::rename(tmp, path, ec);
+    if (ec) {
+        fs::remove(tmp, ec);
+        throw IoError(path, "cannot rename the finished temporary file into place");
+    }
+}
+
+/// cv::imwrite to a temporary sibling, renamed into place when complete.
+void WriteAtomic(const std::string& path, const cv::Mat& image, const std::vector<int>& params) {
+    const std::string tmp = TempSibling(path);
+    bool ok = false;
+    try {
+        ok = cv::imwrite(tmp, image, params);
+    } catch (const cv::Exception&) {
+        ok = false;
+    }
+    if (!ok) {
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        throw IoError(path, "cannot write the image");
+    }
+    RenameOver(tmp, path);
+}
+
+cv::Mat ReadRaw(const std::string& path, int flags) {
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec)) throw IoError(path, "file does not exist");
+    cv::Mat img = cv::imread(path, flags);
+    if (img.empty()) throw IoError(path, "cannot decode the image (truncated or not an image)");
+    return img;
+}
+
+}  // namespace
+
+void DepthEncoding::Validate() const {
+    switch (kind) {
+        case Kind::kScaled:
+            VANTAGE_CHECK_ARG(std::isfinite(units_per_m) && units_per_m > 0,
+                              "DepthEncoding::units_per_m = " << units_per_m);
+            break;
+        case Kind::kDisparity:
+            VANTAGE_CHECK_ARG(std::isfinite(disparity_scale) && disparity_scale > 0,
+                              "DepthEncoding::disparity_scale = " << disparity_scale);
+            VANTAGE_CHECK_ARG(std::isfinite(focal_baseline_px_m) && focal_baseline_px_m > 0,
+                              "DepthEncoding::focal_baseline_px_m = " << focal_baseline_px_m);
+            break;
+        case Kind::kFloatMeters:
+            break;
+    }
+}
+
+DepthImage ReadDepthImage(const std::string& path, const DepthEncoding& encoding) {
+    encoding.Validate();
+    const cv::Mat raw = ReadRaw(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+    DepthImage depth(raw.rows, raw.cols, 0.f);
+    if (encoding.kind == DepthEncoding::Kind::kFloatMeters) {
+        if (raw.type() != CV_32FC1) {
+            throw IoError(path, "expected a 32-bit float depth image in metres");
+        }
+        for (int v = 0; v < raw.rows; ++v) {
+            const float* in = raw.ptr<float>(v);
+            float* out = depth[v];
+            for (int u = 0; u < raw.cols; ++u) out[u] = IsValidDepth(in[u]) ? in[u] : 0.f;
+        }
+        return depth;
+    }
+    if (raw.type() != CV_16UC1 && raw.type() != CV_8UC1) {
+        throw IoError(path, "expected an 8- or 16-bit single-channel depth image");
+    }
+    cv::Mat raw16;
+    raw.convertTo(raw16, CV_16U);
+    const std::uint32_t invalid = encoding.invalid_value;
+    if (encoding.kind == DepthEncoding::Kind::kScaled) {
+        const double inv = 1.0 / encoding.units_per_m;
+        for (int v = 0; v < raw16.rows; ++v) {
+            const std::uint16_t* in = raw16.ptr<std::uint16_t>(v);
+            float* out = depth[v];
+            for (int u = 0; u < raw16.cols; ++u) {
+                const std::uint16_t s = in[u];
+                out[u] = (s == 0 || s == invalid) ? 0.f : static_cast<float>(s * inv);
+            }
+        }
+    } else {
+        const double fb = encoding.focal_baseline_px_m, scale = encoding.disparity_scale;
+        for (int v = 0; v < raw16.rows; ++v) {
+            const std::uint16_t* in = raw16.ptr<std::uint16_t>(v);
+            float* out = depth[v];
+            for (int u = 0; u < raw16.cols; ++u) {
+                const std::uint16_t s = in[u];
+                out[u] = (s == 0 || s == invalid) ? 0.f : static_cast<float>(fb * scale / s);
+            }
+        }
+    }
+    return depth;
+}
+
+ColorImage ReadColorImage(const std::string& path) {
+    cv::Mat raw = ReadRaw(path, cv::IMREAD_COLOR);
+    if (raw.depth() != CV_8U) raw.convertTo(raw, CV_8U, 1.0 / 257.0);
+    if (raw.channels() != 3) throw IoError(path, "cannot convert the image to 3-channel colour");
+    return ColorImage(raw);
+}
+
+void WriteImage(const std::string& path, const cv::Mat& image) { WriteAtomic(path, image, {}); }
+
+void WriteDepthPng(const std::string& path, const DepthImage& depth_m, double units_per_m) {
+    VANTAGE_CHECK_ARG(std::isfinite(units_per_m) && units_per_m > 0,
+                      "WriteDepthPng units_per_m = " << units_per_m);
+    cv::Mat_<std::uint16_t> out(depth_m.rows, depth_m.cols, std::uint16_t{0});
+    for (int v = 0; v < depth_m.rows; ++v) {
+        const float* in = depth_m[v];
+        std::uint16_t* o = out[v];
+        for (int u = 0; u < depth_m.cols; ++u) {
+            if (!IsValidDepth(in[u])) continue;
+            const double s = std::round(in[u] * units_per_m);
+            o[u] = (s >= 1 && s <= 65535) ? static_cast<std::uint16_t>(s) : 0;
+        }
+    }
+    WriteImage(path, out);
+}
+
+void WriteDepthTiff(const std::string& path, const DepthImage& depth_m) {
+    WriteAtomic(path, depth_m, {cv::IMWRITE_TIFF_COMPRESSION, 1});
+}
+
+void WriteTextFileAtomic(const std::string& path, const std::string& text) {
+    const std::string tmp = TempSibling(path);
+    {
+        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+        out << text;
+        out.flush();
+        if (!out) {
+            std::error_code ec;
+            fs::remove(tmp, ec);
+            throw IoError(path, "cannot write the file");
+        }
+    }
+    RenameOver(tmp, path);
+}
+
+}  // namespace vantage
