@@ -1,0 +1,43 @@
+#pragma once
+/// @file
+/// The `vantage` subcommands as plain functions (colmap style): main() parses the command line
+/// into an Args struct and calls Run*, and tests call Run* directly.
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "datasets/readers.h"
+#include "datasets/synthetic.h"
+
+namespace vantage::apps {
+
+/// `vantage info DATASET`.
+struct InfoArgs {
+    std::string dataset;
+    ReaderOptions reader;
+    double max_dt_s = 0.02;      // association window (TUM associate.py's default), > 0
+    int sample_frames = 20;      // depth frames read for the depth statistics, > 0
+    int reprojection_gap = 40;   // frames between the two frames of the pose check, > 0
+    std::string json_out;        // also write the facts as JSON here ("" = no)
+};
+
+/// The facts `vantage info` prints, as JSON (the text form is rendered from it).
+/// @throws vantage::IoError on unreadable data, vantage::InvalidArgument on bad arguments.
+nlohmann::json RunInfo(const InfoArgs& args);
+
+/// Renders RunInfo's JSON as the human-readable report.
+std::string FormatInfo(const nlohmann::json& info);
+
+/// `vantage synth --out DIR`.
+struct SynthArgs {
+    std::string out_dir;
+    SynthOptions options;
+    bool overwrite = false;  // replace an existing non-empty folder
+};
+
+/// Writes the built-in synthetic sequence; returns a summary as JSON.
+/// @throws vantage::IoError if out_dir exists, is not empty and overwrite is false.
+nlohmann::json RunSynth(const SynthArgs& args);
+
+}  // namespace vantage::apps

@@ -1,0 +1,25 @@
+include(GoogleTest)
+set(VANTAGE_SHARED_DATASETS "${PROJECT_SOURCE_DIR}/../shared/datasets" CACHE PATH
+    "Real RGB-D datasets for the realdata tests")
+
+vantage_add_test(NAME datasets_test
+  SRCS
+    datasets/types_test.cpp
+    datasets/trajectory_test.cpp
+    datasets/sync_test.cpp
+    datasets/parse_test.cpp
+    datasets/image_io_test.cpp
+    datasets/reader_errors_test.cpp
+    datasets/synthetic_test.cpp
+  LIBS vantage::datasets TBB::tbb opencv_imgcodecs)
+
+vantage_add_test(NAME datasets_realdata_test
+  SRCS datasets/realdata_test.cpp
+  LIBS vantage::datasets
+  LABELS realdata)
+
+vantage_add_test(NAME apps_test
+  SRCS apps/cli_test.cpp
+  LIBS vantage_cli)
+target_compile_definitions(apps_test PRIVATE VANTAGE_BINARY="$<TARGET_FILE:vantage>")
+add_dependencies(apps_test vantage)
