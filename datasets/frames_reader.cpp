@@ -69,8 +69,9 @@ Sequence ReadFrames(const std::string& root, const ReaderOptions& options) {
         // 7-Scenes colour and depth share a size; a differing one needs its own calibration.
         throw IoError(seq.color.front().path, "colour size differs from depth size");
     }
-    seq.notes.push_back("colour assumed registered to depth (7-Scenes colour is only "
-                        "approximately aligned)");
+    // 3DMatch/SUN3D frames are registered; 7-Scenes colour is only approximately aligned
+    // (SOURCE.txt: 10-20 px at edges) and comes with no calibration of its own.
+    seq.notes.push_back("colour taken as registered to depth (one camera for both)");
     return seq;
 }
 
