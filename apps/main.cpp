@@ -129,6 +129,9 @@ int main(int argc, char** argv) {
     } catch (const vantage::Error& e) {
         std::cerr << "vantage: error: " << e.what() << "\n";
         return 1;
+    } catch (const std::exception& e) {  // e.g. cv::Exception from a decoder, std::bad_alloc
+        std::cerr << "vantage: error: " << e.what() << "\n";
+        return 1;
     }
     return 0;
 }
