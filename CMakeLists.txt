@@ -23,10 +23,19 @@ include(VantageHelpers)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(TBB REQUIRED)
+# Debian ships FindOpenVDB.cmake outside CMake's default module path.
+foreach(dir /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/aarch64-linux-gnu/cmake/OpenVDB
+            /usr/lib/cmake/OpenVDB /usr/local/lib/cmake/OpenVDB)
+  if(EXISTS ${dir}/FindOpenVDB.cmake)
+    list(APPEND CMAKE_MODULE_PATH ${dir})
+  endif()
+endforeach()
+find_package(OpenVDB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(datasets)
+add_subdirectory(fusion)
 add_subdirectory(apps)
 
 if(VANTAGE_BUILD_TESTS)

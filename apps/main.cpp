@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/commands.h"
+#include "apps/reconstruct_command.h"
 #include <sstream>
 
 namespace {
@@ -87,6 +88,42 @@ int main(int argc, char** argv) {
             ->capture_default_str();
     info_cmd->add_option("--json", info.json_out, "Also write the facts as JSON to this file");
 
+    // reconstruct
+    vantage::apps::ReconstructArgs rec;
+    std::string rec_format = "auto", rec_weighting = "constant";
+    bool rec_no_color = false;
+    auto* rec_cmd = app.add_subcommand("reconstruct", "Fuse depth frames into a TSDF and mesh it");
+    rec_cmd->add_option("DATASET", rec.dataset, "Dataset folder")->required();
+    rec_cmd->add_option("--out", rec.out_dir, "Output folder (mesh.ply, tsdf.vdb, summary.json)")
+            ->required();
+    AddReaderOptions(rec_cmd, &rec.reader, &rec_format);
+    rec_cmd->add_option("--voxel-size", rec.fusion.voxel_size_m, "Voxel size, metres")
+            ->capture_default_str();
+    rec_cmd->add_option("--trunc-voxels", rec.fusion.trunc_voxels, "Truncation, voxels")
+            ->capture_default_str();
+    rec_cmd->add_flag("--carve", rec.fusion.carve, "Space carving: clear existing free space");
+    rec_cmd->add_flag("--no-color", rec_no_color, "Do not fuse colour");
+    rec_cmd->add_option("--max-frames", rec.max_frames, "Depth frames to fuse (0 = all)")
+            ->capture_default_str();
+    rec_cmd->add_option("--stride", rec.stride, "Fuse every K-th depth frame")
+            ->capture_default_str();
+    rec_cmd->add_option("--depth-min", rec.fusion.depth_min_m, "Nearest depth used, metres")
+            ->capture_default_str();
+    rec_cmd->add_option("--depth-max", rec.fusion.depth_max_m, "Farthest depth used, metres")
+            ->capture_default_str();
+    rec_cmd->add_option("--weighting", rec_weighting, "constant|linear (fall-off behind surface)")
+            ->capture_default_str();
+    rec_cmd->add_option("--max-weight", rec.fusion.max_weight, "Weight cap (0 = none)")
+            ->capture_default_str();
+    rec_cmd->add_option("--min-weight", rec.fusion.min_weight,
+                        "Voxels with weight <= this are not meshed")
+            ->capture_default_str();
+    rec_cmd->add_option("--progress-every", rec.progress_every,
+                        "Without a terminal: one progress line per N frames")
+            ->capture_default_str();
+    rec_cmd->add_flag("--overwrite", rec.overwrite, "Replace existing outputs");
+    rec_cmd->add_flag("--quiet", rec.quiet, "No progress output");
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -116,6 +153,18 @@ int main(int argc, char** argv) {
             const auto s = vantage::apps::RunSynth(synth);
             std::cout << "wrote " << s["color_frames"] << " colour and " << s["depth_frames"]
                       << " depth frames to " << synth.out_dir << "\n";
+        } else if (*rec_cmd) {
+            rec.reader.format = vantage::ParseDatasetFormat(rec_format);
+            rec.fusion.weighting = vantage::ParseWeighting(rec_weighting);
+            rec.fusion.integrate_color = !rec_no_color;
+            const auto j = vantage::apps::RunReconstruct(rec);
+            std::cout << "fused " << j["frames_fused"] << " frames into " << j["leaves"]
+                      << " leaves (" << j["active_voxels"] << " voxels, "
+                      << j["grid_bytes"].get<double>() / 1e6 << " MB); integrate median "
+                      << j["integrate_ms"]["median"].get<double>() << " ms, p90 "
+                      << j["integrate_ms"]["p90"].get<double>() << " ms; mesh "
+                      << j["mesh"]["triangles"] << " triangles in " << j["mesh_seconds"].get<double>()
+                      << " s -> " << rec.out_dir << "\n";
         } else if (*info_cmd) {
             info.reader.format = vantage::ParseDatasetFormat(info_format);
             const auto j = vantage::apps::RunInfo(info);

@@ -18,6 +18,11 @@ vantage_add_test(NAME datasets_realdata_test
   LIBS vantage::datasets
   LABELS realdata)
 
+vantage_add_test(NAME fusion_test
+  SRCS
+    fusion/tsdf_volume_test.cpp
+  LIBS vantage::fusion TBB::tbb)
+
 vantage_add_test(NAME apps_test
   SRCS apps/cli_test.cpp
   LIBS vantage_cli)

@@ -1,0 +1,167 @@
+#include "apps/reconstruct_command.h"
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <numeric>
+
+#include "datasets/image_io.h"
+#include "fusion/mesh.h"
+
+namespace vantage::apps {
+namespace {
+
+double Percentile(std::vector<double> v, double q) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    const double pos = q * (v.size() - 1);
+    const std::size_t i = static_cast<std::size_t>(std::floor(pos));
+    const std::size_t j = std::min(i + 1, v.size() - 1);
+    return v[i] + (v[j] - v[i]) * (pos - i);
+}
+
+nlohmann::json FusionJson(const FusionOptions& o) {
+    return {{"voxel_size_m", o.voxel_size_m},   {"trunc_voxels", o.trunc_voxels},
+            {"weighting", ToString(o.weighting)}, {"max_weight", o.max_weight},
+            {"depth_min_m", o.depth_min_m},     {"depth_max_m", o.depth_max_m},
+            {"min_weight", o.min_weight},       {"carve", o.carve},
+            {"integrate_color", o.integrate_color}};
+}
+
+class Progress {
+  public:
+    Progress(std::size_t total, int every, bool quiet)
+        : total_(total), every_(std::max(1, every)), quiet_(quiet), tty_(isatty(2) != 0) {}
+    void Update(std::size_t done, double ms) {
+        if (quiet_) return;
+        if (tty_) {
+            const int width = 30;
+            const int filled = total_ ? static_cast<int>(width * done / total_) : width;
+            std::fprintf(stderr, "\rfusing [%.*s%*s] %zu/%zu  %.1f ms/frame", filled,
+                         "##############################", width - filled, "", done, total_, ms);
+            if (done == total_) std::fprintf(stderr, "\n");
+        } else if (done % every_ == 0 || done == total_) {
+            std::fprintf(stderr, "fused %zu/%zu frames (%.1f ms/frame)\n", done, total_, ms);
+        }
+    }
+
+  private:
+    std::size_t total_;
+    int every_;
+    bool quiet_, tty_;
+};
+
+}  // namespace
+
+std::size_t PeakRssBytes() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<std::size_t>(u.ru_maxrss) * 1024;  // Linux reports KiB
+}
+
+nlohmann::json RunReconstruct(const ReconstructArgs& args) {
+    namespace fs = std::filesystem;
+    VANTAGE_CHECK_ARG(!args.out_dir.empty(), "--out is required");
+    VANTAGE_CHECK_ARG(args.stride >= 1, "--stride = " << args.stride);
+    VANTAGE_CHECK_ARG(args.max_frames >= 0, "--max-frames = " << args.max_frames);
+    VANTAGE_CHECK_ARG(std::isfinite(args.color_max_dt_s) && args.color_max_dt_s > 0,
+                      "--color-max-dt = " << args.color_max_dt_s);
+    args.fusion.Validate();
+    const std::string mesh_path = (fs::path(args.out_dir) / "mesh.ply").string();
+    const std::string vdb_path = (fs::path(args.out_dir) / "tsdf.vdb").string();
+    const std::string summary_path = (fs::path(args.out_dir) / "summary.json").string();
+    if (!args.overwrite) {
+        for (const auto& p : {mesh_path, vdb_path, summary_path}) {
+            if (fs::exists(p)) throw IoError(p, "exists (pass --overwrite to replace it)");
+        }
+    }
+    const Sequence seq = OpenSequence(args.dataset, args.reader);
+    std::error_code ec;
+    fs::create_directories(args.out_dir, ec);
+    if (ec) throw IoError(args.out_dir, "cannot create the output folder");
+
+    // Depth frames to fuse, and the colour frame paired with each (nearest within the window).
+    std::vector<std::size_t> picked;
+    for (std::size_t i = 0; i < seq.depth.size(); i += static_cast<std::size_t>(args.stride)) {
+        picked.push_back(i);
+        if (args.max_frames > 0 && picked.size() == static_cast<std::size_t>(args.max_frames)) {
+            break;
+        }
+    }
+    std::vector<long> color_of(seq.depth.size(), -1);
+    if (args.fusion.integrate_color) {
+        const auto max_dt = static_cast<Timestamp>(std::llround(args.color_max_dt_s * 1e9));
+        for (const auto& a : seq.AssociateDepthToColor(max_dt)) {
+            color_of[a.first] = static_cast<long>(a.second);
+        }
+    }
+
+    TsdfVolume volume(args.fusion);
+    std::vector<double> integrate_ms;
+    std::size_t fused = 0, dropped = 0, with_color = 0;
+    Progress progress(picked.size(), args.progress_every, args.quiet);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (std::size_t k = 0; k < picked.size(); ++k) {
+        const std::size_t i = picked[k];
+        const auto frame = seq.LoadDepthFrame(i);
+        if (!frame) {
+            ++dropped;  // no pose: never fused with a made-up one
+            progress.Update(k + 1, 0);
+            continue;
+        }
+        std::optional<ColorFrame> color;
+        if (color_of[i] >= 0) color = seq.LoadColorFrame(static_cast<std::size_t>(color_of[i]));
+        const IntegrationStats st = volume.Integrate(*frame, color ? &*color : nullptr);
+        integrate_ms.push_back(st.seconds * 1e3);
+        ++fused;
+        with_color += color.has_value();
+        progress.Update(k + 1, st.seconds * 1e3);
+    }
+    const double total_s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (fused == 0) throw IoError(seq.root, "no depth frame has a pose: nothing to fuse");
+
+    const auto tm = std::chrono::steady_clock::now();
+    const TriangleMesh mesh = ExtractMesh(volume);
+    const double mesh_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tm).count();
+    WritePly(mesh_path, mesh);
+    volume.Save(vdb_path);
+
+    // Warm-up frames (allocation of the first leaves, page faults) are dropped from the stats.
+    const std::size_t warmup = integrate_ms.size() > 10 ? 3 : 0;
+    const std::vector<double> steady(integrate_ms.begin() + static_cast<long>(warmup),
+                                     integrate_ms.end());
+    const VolumeStats vs = volume.Stats();
+    nlohmann::json j;
+    j["dataset"] = seq.root;
+    j["format"] = seq.format;
+    j["options"] = FusionJson(args.fusion);
+    j["options"]["stride"] = args.stride;
+    j["options"]["max_frames"] = args.max_frames;
+    j["frames_fused"] = fused;
+    j["frames_with_color"] = with_color;
+    j["frames_dropped_no_pose"] = dropped;
+    j["leaves"] = vs.leaves;
+    j["active_voxels"] = vs.active_voxels;
+    j["grid_bytes"] = vs.bytes;
+    j["integrate_ms"] = {{"median", Percentile(steady, 0.5)},
+                         {"p90", Percentile(steady, 0.9)},
+                         {"mean", steady.empty() ? 0.0
+                                                 : std::accumulate(steady.begin(), steady.end(), 0.0) /
+                                                           steady.size()},
+                         {"warmup_frames_dropped", warmup}};
+    j["fusion_seconds_total"] = total_s;
+    j["mesh_seconds"] = mesh_s;
+    j["mesh"] = {{"vertices", mesh.vertices.size()}, {"triangles", mesh.triangles.size()}};
+    j["peak_rss_bytes"] = PeakRssBytes();
+    j["outputs"] = {{"mesh", mesh_path}, {"tsdf", vdb_path}};
+    WriteTextFileAtomic(summary_path, j.dump(2) + "\n");
+    return j;
+}
+
+}  // namespace vantage::apps

@@ -1,0 +1,7 @@
+vantage_add_library(NAME fusion
+  SRCS
+    tsdf_volume.cpp
+    marching_cubes.cpp
+    ply_io.cpp
+  PUBLIC_LIBS vantage::core OpenVDB::openvdb
+  PRIVATE_LIBS TBB::tbb)

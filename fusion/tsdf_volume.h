@@ -1,0 +1,125 @@
+#pragma once
+/// @file
+/// A sparse TSDF volume on OpenVDB grids (signed distance, weight, colour), fused by projective
+/// voxel updates with optional space carving. The signed-distance grid is a level set whose
+/// background is +truncation, so OpenVDB's own tools apply to it.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include <openvdb/openvdb.h>
+
+#include "datasets/types.h"
+
+namespace vantage {
+
+/// How much one observation counts, as a function of its signed distance.
+enum class Weighting {
+    kConstant,      // every observation in the band counts 1 (KinectFusion, vdbfusion, Open3D)
+    kLinearBehind,  // 1 in front of the surface, falling linearly to 0 at -truncation behind it
+};
+
+/// Options of a TsdfVolume (units in the names).
+struct FusionOptions {
+    double voxel_size_m = 0.01;     // edge of a voxel, m, > 0
+    float trunc_voxels = 4.f;       // truncation distance in voxels, [1, 32]
+    Weighting weighting = Weighting::kConstant;
+    float max_weight = 0.f;         // cap on the accumulated weight (forgets old observations in
+                                    // scenes that change), > 0; 0 = no cap
+    float depth_min_m = 0.5f;       // depths outside [min, max] are ignored, m, > 0
+    float depth_max_m = 4.0f;       // m, > depth_min_m
+    float min_weight = 0.f;         // voxels with weight <= this are not meshed or raycast, >= 0
+    bool carve = false;             // space carving: update existing voxels in front of the band
+    bool integrate_color = true;    // keep a colour grid
+
+    /// Truncation distance in metres.
+    double trunc_m() const { return trunc_voxels * voxel_size_m; }
+    /// @throws vantage::InvalidArgument naming the field, its value and the violated range.
+    void Validate() const;
+};
+
+/// What one Integrate call did.
+struct IntegrationStats {
+    std::size_t valid_pixels = 0;       // pixels with a depth in range
+    std::size_t leaves_allocated = 0;   // new 8^3 leaves this frame
+    std::size_t leaves_updated = 0;     // leaves visited by the voxel update
+    std::size_t voxels_updated = 0;     // voxels whose value changed (band + carved)
+    std::size_t voxels_carved = 0;      // of those, free-space updates in front of the band
+    double seconds = 0;                 // wall time of the call
+};
+
+/// Size of the volume.
+struct VolumeStats {
+    std::size_t leaves = 0;
+    std::size_t active_voxels = 0;  // voxels with weight > 0
+    std::size_t bytes = 0;          // memory of all grids
+};
+
+/// The TSDF volume. Voxel ijk has its centre at volume-frame position ijk * voxel_size
+/// (OpenVDB's convention); the volume frame is the world translated by -origin(), so that float
+/// kernels never see large coordinates (a scene 10 km from the world origin fuses as well as one
+/// at it). Grids: tsdf (FloatGrid, GRID_LEVEL_SET, background +trunc), weight (FloatGrid,
+/// background 0) and colour (Vec3SGrid, BGR in [0, 255]), always with identical topology.
+class TsdfVolume {
+  public:
+    /// @throws vantage::InvalidArgument if options.Validate() does.
+    explicit TsdfVolume(const FusionOptions& options);
+    TsdfVolume(const TsdfVolume&) = delete;
+    TsdfVolume& operator=(const TsdfVolume&) = delete;
+    TsdfVolume(TsdfVolume&&) = default;
+    TsdfVolume& operator=(TsdfVolume&&) = default;
+    /// A deep copy.
+    TsdfVolume Clone() const;
+
+    /// Fuses one depth frame; colour (optional) is sampled in its own camera, whose pose
+    /// color->world_from_cam carries the depth-to-colour extrinsics. Pixels with invalid depth or
+    /// depth outside [depth_min_m, depth_max_m] are ignored. Only leaves the truncation band
+    /// touches are allocated; carving updates existing voxels only. Deterministic: the result
+    /// does not depend on the thread count. Not thread-safe on one volume.
+    /// @throws vantage::InvalidArgument if the depth size differs from frame.K, K is invalid,
+    ///         the pose is not rigid, or the colour image differs from its K.
+    IntegrationStats Integrate(const DepthFrame& frame, const ColorFrame* color = nullptr);
+
+    const FusionOptions& options() const { return options_; }
+    /// World position of the volume frame's origin (voxel 0,0,0), m. Fixed by the first
+    /// integrated frame (its camera centre, snapped to the voxel grid) unless set before.
+    const Eigen::Vector3d& origin_m() const { return origin_m_; }
+    /// Sets the origin. @throws vantage::InvalidArgument once a frame has been integrated.
+    void SetOrigin(const Eigen::Vector3d& origin_m);
+    /// volume_from_world.
+    Pose VolumeFromWorld() const;
+
+    const openvdb::FloatGrid& tsdf() const { return *tsdf_; }
+    const openvdb::FloatGrid& weight() const { return *weight_; }
+    /// nullptr when options().integrate_color is false.
+    const openvdb::Vec3SGrid* color() const { return color_.get(); }
+    openvdb::FloatGrid::ConstPtr tsdf_ptr() const { return tsdf_; }
+    openvdb::FloatGrid::ConstPtr weight_ptr() const { return weight_; }
+
+    VolumeStats Stats() const;
+    std::size_t frames_integrated() const { return frames_; }
+
+    /// Writes the grids to a .vdb file with the options and origin as grid metadata. The grid
+    /// transforms carry the world placement, so other OpenVDB tools see world coordinates.
+    /// Written to a temporary name and renamed.
+    /// @throws vantage::IoError if the file cannot be written.
+    void Save(const std::string& path) const;
+    /// Reads a volume written by Save.
+    /// @throws vantage::IoError on a missing file or one that Save did not write.
+    static TsdfVolume Load(const std::string& path);
+
+  private:
+    FusionOptions options_;
+    Eigen::Vector3d origin_m_ = Eigen::Vector3d::Zero();
+    bool origin_set_ = false;
+    std::size_t frames_ = 0;
+    openvdb::FloatGrid::Ptr tsdf_, weight_;
+    openvdb::Vec3SGrid::Ptr color_;
+};
+
+const char* ToString(Weighting w);
+/// @throws vantage::InvalidArgument on an unknown name.
+Weighting ParseWeighting(const std::string& name);
+
+}  // namespace vantage

@@ -1,0 +1,327 @@
+#include "fusion/tsdf_volume.h"
+
+#include <map>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "fusion/internal/tsdf_update.h"
+#include "fusion/mesh.h"
+#include "tests/support/analytic_scenes.h"
+#include "tests/support/temp_dir.h"
+
+namespace vantage {
+namespace {
+
+using testing::AnalyticScene;
+using testing::LookAt;
+
+FusionOptions Options(double voxel = 0.01) {
+    FusionOptions o;
+    o.voxel_size_m = voxel;
+    o.trunc_voxels = 4;
+    o.integrate_color = false;
+    return o;
+}
+
+DepthFrame Frame(const AnalyticScene& scene, const PinholeIntrinsics& K, const Pose& pose) {
+    DepthFrame f;
+    f.K = K;
+    f.world_from_cam = pose;
+    f.depth = scene.Render(K, pose);
+    return f;
+}
+
+AnalyticScene WallScene(double z = 1.5) {
+    AnalyticScene s;
+    s.planes.push_back({Eigen::Vector3d(0, 0, -1), -z});  // z = 1.5, facing the camera at 0
+    return s;
+}
+
+AnalyticScene SphereScene() {
+    AnalyticScene s;
+    s.spheres.push_back({Eigen::Vector3d(0.02, -0.01, 1.2), 0.3});
+    return s;
+}
+
+std::vector<Pose> Orbit(const Eigen::Vector3d& centre, double radius, int n, double elevation = 0.3) {
+    std::vector<Pose> poses;
+    for (int i = 0; i < n; ++i) {
+        const double a = 2 * M_PI * i / n;
+        const Eigen::Vector3d eye = centre + Eigen::Vector3d(radius * std::sin(a),
+                                                             elevation * std::cos(3 * a),
+                                                             -radius * std::cos(a));
+        poses.push_back(LookAt(eye, centre));
+    }
+    return poses;
+}
+
+/// Every active voxel as (ijk -> tsdf, weight).
+std::map<std::tuple<int, int, int>, std::pair<float, float>> Dump(const TsdfVolume& v) {
+    std::map<std::tuple<int, int, int>, std::pair<float, float>> out;
+    auto wacc = v.weight().getConstAccessor();
+    for (auto it = v.tsdf().cbeginValueOn(); it; ++it) {
+        const auto c = it.getCoord();
+        out[{c.x(), c.y(), c.z()}] = {*it, wacc.getValue(c)};
+    }
+    return out;
+}
+
+TEST(TsdfUpdate, WeightsAndRunningAverage) {
+    EXPECT_EQ(internal::ObservationWeight(Weighting::kConstant, -0.03f, 0.04f), 1.f);
+    EXPECT_EQ(internal::ObservationWeight(Weighting::kConstant, -0.05f, 0.04f), 0.f);
+    EXPECT_EQ(internal::ObservationWeight(Weighting::kLinearBehind, 0.01f, 0.04f), 1.f);
+    EXPECT_FLOAT_EQ(internal::ObservationWeight(Weighting::kLinearBehind, -0.03f, 0.04f), 0.25f);
+    const auto u = internal::FuseVoxel(0.02f, 3.f, -0.02f, 1.f, 0.f);
+    EXPECT_FLOAT_EQ(u.tsdf, 0.01f);
+    EXPECT_FLOAT_EQ(u.weight, 4.f);
+    EXPECT_FLOAT_EQ(internal::FuseVoxel(0.f, 10.f, 0.f, 1.f, 5.f).weight, 5.f);
+}
+
+TEST(TsdfVolume, PlaneSdfWithinHalfAVoxel) {
+    const AnalyticScene scene = WallScene(1.5);
+    TsdfVolume vol(Options());
+    vol.SetOrigin(Eigen::Vector3d::Zero());
+    const auto K = testing::SmallCamera();
+    const auto stats = vol.Integrate(Frame(scene, K, Pose::Identity()));
+    EXPECT_EQ(stats.valid_pixels, static_cast<std::size_t>(K.width * K.height));
+    EXPECT_GT(stats.voxels_updated, 0u);
+    int checked = 0;
+    for (auto it = vol.tsdf().cbeginValueOn(); it; ++it) {
+        const double z = it.getCoord().z() * 0.01;
+        const double expected = std::min(1.5 - z, 0.04);
+        ASSERT_NEAR(*it, expected, 0.005) << "z = " << z;
+        ++checked;
+    }
+    EXPECT_GT(checked, 1000);
+    // Nothing in free space before the band is allocated.
+    for (auto it = vol.tsdf().tree().cbeginLeaf(); it; ++it) {
+        EXPECT_GE(it->origin().z() * 0.01 + 0.08, 1.5 - 0.04 - 1e-9);
+    }
+}
+
+TEST(TsdfVolume, SphereMeshWithinQuarterVoxelAndWatertight) {
+    const AnalyticScene scene = SphereScene();
+    const Eigen::Vector3d c = scene.spheres[0].centre;
+    FusionOptions o = Options();
+    TsdfVolume vol(o);
+    const auto K = testing::SmallCamera(200, 150);
+    for (const Pose& p : Orbit(c, 1.0, 12)) vol.Integrate(Frame(scene, K, p));
+    for (const Pose& p : Orbit(c, 0.7, 8, 0.7)) vol.Integrate(Frame(scene, K, p));
+    for (const Pose& p : Orbit(c, 0.7, 8, -0.7)) vol.Integrate(Frame(scene, K, p));
+    // Top and bottom views close the poles.
+    vol.Integrate(Frame(scene, K, LookAt(c + Eigen::Vector3d(0, 1.0, 0.01), c)));
+    vol.Integrate(Frame(scene, K, LookAt(c + Eigen::Vector3d(0, -1.0, 0.01), c)));
+    const TriangleMesh mesh = ExtractMesh(vol);
+    ASSERT_GT(mesh.triangles.size(), 1000u);
+    std::vector<double> err;
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+        err.push_back(std::abs((mesh.World(i) - c).norm() - 0.3));
+    }
+    std::sort(err.begin(), err.end());
+    EXPECT_LT(err[err.size() / 2], 0.0025);        // median
+    EXPECT_LT(err[err.size() * 95 / 100], 0.005);  // p95 within half a voxel
+    // Closed surface: every edge has two triangles, Euler characteristic 2.
+    std::map<std::pair<int, int>, int> edges;
+    for (const auto& t : mesh.triangles) {
+        for (int k = 0; k < 3; ++k) {
+            const int a = t[k], b = t[(k + 1) % 3];
+            edges[{std::min(a, b), std::max(a, b)}]++;
+        }
+    }
+    int boundary = 0;
+    for (const auto& [e, n] : edges) boundary += n != 2;
+    EXPECT_EQ(boundary, 0);
+    const long chi = static_cast<long>(mesh.vertices.size()) - static_cast<long>(edges.size()) +
+                     static_cast<long>(mesh.triangles.size());
+    EXPECT_EQ(chi, 2);
+    // Normals point out of the sphere (to free space).
+    int outward = 0;
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+        outward += mesh.normals[i].cast<double>().dot(mesh.World(i) - c) > 0;
+    }
+    EXPECT_EQ(outward, static_cast<int>(mesh.vertices.size()));
+}
+
+TEST(TsdfVolume, SameFrameTwiceDoublesWeightKeepsTsdf) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    const DepthFrame f = Frame(scene, K, LookAt(Eigen::Vector3d(0.1, 0.1, 0), scene.spheres[0].centre));
+    TsdfVolume once(Options()), twice(Options());
+    once.Integrate(f);
+    twice.Integrate(f);
+    twice.Integrate(f);
+    const auto a = Dump(once), b = Dump(twice);
+    ASSERT_EQ(a.size(), b.size());
+    for (const auto& [k, v] : a) {
+        const auto& w = b.at(k);
+        ASSERT_NEAR(w.first, v.first, 1e-6f);
+        ASSERT_EQ(w.second, 2 * v.second);
+    }
+}
+
+TEST(TsdfVolume, ConstantWeightsAreOrderIndependent) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 6);
+    TsdfVolume fwd(Options()), rev(Options());
+    fwd.SetOrigin(Eigen::Vector3d::Zero());
+    rev.SetOrigin(Eigen::Vector3d::Zero());
+    for (std::size_t i = 0; i < 3; ++i) fwd.Integrate(Frame(scene, K, poses[i]));
+    for (std::size_t i = 3; i-- > 0;) rev.Integrate(Frame(scene, K, poses[i]));
+    const auto a = Dump(fwd), b = Dump(rev);
+    ASSERT_EQ(a.size(), b.size());
+    for (const auto& [k, v] : a) {
+        ASSERT_NEAR(b.at(k).first, v.first, 1e-6f);
+        ASSERT_EQ(b.at(k).second, v.second);
+    }
+}
+
+TEST(TsdfVolume, OneAndTwoThreadsAreIdentical) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera(320, 240);
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 4);
+    auto run = [&](int threads) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        FusionOptions o = Options();
+        o.carve = true;
+        TsdfVolume v(o);
+        for (const auto& p : poses) v.Integrate(Frame(scene, K, p));
+        return std::make_pair(Dump(v), ExtractMesh(v));
+    };
+    const auto [a, ma] = run(1);
+    const auto [b, mb] = run(2);
+    EXPECT_TRUE(a == b);
+    ASSERT_EQ(ma.vertices.size(), mb.vertices.size());
+    ASSERT_EQ(ma.triangles.size(), mb.triangles.size());
+    for (std::size_t i = 0; i < ma.vertices.size(); ++i) ASSERT_EQ(ma.vertices[i], mb.vertices[i]);
+    for (std::size_t i = 0; i < ma.triangles.size(); ++i) ASSERT_EQ(ma.triangles[i], mb.triangles[i]);
+}
+
+TEST(TsdfVolume, CarvingRemovesAGhostWithoutAllocatingFreeSpace) {
+    AnalyticScene with_ball = WallScene(2.0);
+    with_ball.spheres.push_back({Eigen::Vector3d(0, 0, 1.4), 0.15});
+    const AnalyticScene without = WallScene(2.0);
+    const auto K = testing::SmallCamera(200, 150);
+    std::vector<Pose> poses;
+    for (int i = 0; i < 5; ++i) {
+        poses.push_back(LookAt(Eigen::Vector3d(-0.1 + 0.05 * i, 0.02 * i, 0), Eigen::Vector3d(0, 0, 1.6)));
+    }
+    auto ghost_triangles = [&](bool carve, std::size_t* leaves_before, std::size_t* leaves_after) {
+        FusionOptions o = Options();
+        o.carve = carve;
+        TsdfVolume v(o);
+        for (const auto& p : poses) v.Integrate(Frame(with_ball, K, p));
+        *leaves_before = v.Stats().leaves;
+        for (int rep = 0; rep < 3; ++rep) {
+            for (const auto& p : poses) v.Integrate(Frame(without, K, p));
+        }
+        *leaves_after = v.Stats().leaves;
+        const TriangleMesh m = ExtractMesh(v);
+        int near_ball = 0;
+        for (std::size_t i = 0; i < m.vertices.size(); ++i) {
+            near_ball += (m.World(i) - Eigen::Vector3d(0, 0, 1.4)).norm() < 0.2;
+        }
+        return near_ball;
+    };
+    std::size_t b0 = 0, a0 = 0, b1 = 0, a1 = 0;
+    EXPECT_GT(ghost_triangles(false, &b0, &a0), 100);
+    EXPECT_EQ(ghost_triangles(true, &b1, &a1), 0);
+    // Carving never allocates: the leaves after are those the wall's band needs anyway.
+    EXPECT_LE(a1, a0);
+}
+
+TEST(TsdfVolume, FarFromTheOriginGivesTheSameMesh) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 6);
+    AnalyticScene far = scene;
+    const Eigen::Vector3d shift(10000.0, -2500.0, 7000.0);
+    far.spheres[0].centre += shift;
+    TsdfVolume a(Options()), b(Options());
+    for (const auto& p : poses) {
+        a.Integrate(Frame(scene, K, p));
+        Pose q = p;
+        q.translation() += shift;
+        b.Integrate(Frame(far, K, q));
+    }
+    const TriangleMesh ma = ExtractMesh(a), mb = ExtractMesh(b);
+    ASSERT_EQ(ma.vertices.size(), mb.vertices.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < ma.vertices.size(); ++i) {
+        worst = std::max(worst, (mb.World(i) - shift - ma.World(i)).norm());
+    }
+    EXPECT_LT(worst, 0.001);
+}
+
+TEST(TsdfVolume, SaveLoadRoundTripGivesTheIdenticalMesh) {
+    testing::TempDir dir;
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    FusionOptions o = Options();
+    o.integrate_color = true;
+    o.max_weight = 50;
+    o.weighting = Weighting::kLinearBehind;
+    TsdfVolume vol(o);
+    ColorFrame col;
+    col.K = K;
+    col.image = ColorImage(K.height, K.width, cv::Vec3b(10, 100, 200));
+    for (const auto& p : Orbit(scene.spheres[0].centre, 1.0, 4)) {
+        col.world_from_cam = p;
+        vol.Integrate(Frame(scene, K, p), &col);
+    }
+    vol.Save(dir.file("v.vdb"));
+    const TsdfVolume back = TsdfVolume::Load(dir.file("v.vdb"));
+    EXPECT_EQ(back.options().weighting, Weighting::kLinearBehind);
+    EXPECT_EQ(back.options().max_weight, 50.f);
+    EXPECT_EQ(back.origin_m(), vol.origin_m());
+    EXPECT_EQ(back.frames_integrated(), 4u);
+    const TriangleMesh m0 = ExtractMesh(vol), m1 = ExtractMesh(back);
+    ASSERT_EQ(m0.vertices.size(), m1.vertices.size());
+    ASSERT_EQ(m0.triangles.size(), m1.triangles.size());
+    for (std::size_t i = 0; i < m0.vertices.size(); ++i) {
+        ASSERT_EQ(m0.vertices[i], m1.vertices[i]);
+        ASSERT_EQ(m0.colors[i], m1.colors[i]);
+    }
+    ASSERT_FALSE(m0.colors.empty());
+    EXPECT_EQ(m0.colors[0], (Eigen::Matrix<std::uint8_t, 3, 1>(200, 100, 10)));  // RGB of BGR
+    EXPECT_THROW(TsdfVolume::Load(dir.file("missing.vdb")), IoError);
+    testing::WriteFile(dir.file("junk.vdb"), "not a vdb");
+    EXPECT_THROW(TsdfVolume::Load(dir.file("junk.vdb")), IoError);
+}
+
+TEST(TsdfVolume, BadInputThrowsAndEmptyInputDoesNoHarm) {
+    FusionOptions bad = Options();
+    bad.voxel_size_m = 0;
+    EXPECT_THROW(TsdfVolume{bad}, InvalidArgument);
+    bad = Options();
+    bad.depth_max_m = 0.4f;
+    EXPECT_THROW(TsdfVolume{bad}, InvalidArgument);
+    bad = Options();
+    bad.trunc_voxels = 0.5f;
+    EXPECT_THROW(TsdfVolume{bad}, InvalidArgument);
+
+    TsdfVolume vol(Options());
+    DepthFrame f;
+    f.K = testing::SmallCamera();
+    f.depth = DepthImage(10, 10, 1.f);
+    EXPECT_THROW(vol.Integrate(f), InvalidArgument);  // size mismatch
+    f.depth = DepthImage(f.K.height, f.K.width, 0.f);
+    const auto s0 = vol.Integrate(f);                  // all invalid
+    EXPECT_EQ(s0.valid_pixels, 0u);
+    f.depth.setTo(std::numeric_limits<float>::quiet_NaN());
+    vol.Integrate(f);
+    f.depth.setTo(-1.f);
+    vol.Integrate(f);
+    f.depth.setTo(std::numeric_limits<float>::infinity());
+    vol.Integrate(f);
+    EXPECT_EQ(vol.Stats().leaves, 0u);
+    EXPECT_TRUE(ExtractMesh(vol).empty());
+    f.world_from_cam.linear() *= 2;
+    EXPECT_THROW(vol.Integrate(f), InvalidArgument);
+    EXPECT_THROW(vol.SetOrigin(Eigen::Vector3d::Zero()), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace vantage
