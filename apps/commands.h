@@ -9,6 +9,7 @@
 
 #include "datasets/readers.h"
 #include "datasets/synthetic.h"
+#include "fusion/mesh_eval.h"
 
 namespace vantage::apps {
 
@@ -39,5 +40,22 @@ struct SynthArgs {
 /// Writes the built-in synthetic sequence; returns a summary as JSON.
 /// @throws vantage::IoError if out_dir exists, is not empty and overwrite is false.
 nlohmann::json RunSynth(const SynthArgs& args);
+
+/// `vantage eval mesh MESH GT`.
+struct EvalMeshArgs {
+    std::string mesh_path;    // the reconstruction, PLY (world coordinates)
+    std::string gt_path;      // the ground-truth surface, PLY, same world frame
+    MeshEvalOptions options;  // threshold, GT sample spacing, search radius, crop
+    std::string json_out;     // also write the result as JSON here ("" = no)
+};
+
+/// Reads both meshes, runs EvaluateMesh and returns the inputs, the options echo, the result
+/// fields (NaN as null) and timings as JSON; writes it to json_out when that is set.
+/// @throws vantage::InvalidArgument on invalid options or meshes (see EvaluateMesh).
+/// @throws vantage::IoError if a PLY cannot be read or json_out cannot be written.
+nlohmann::json RunEvalMesh(const EvalMeshArgs& args);
+
+/// Renders RunEvalMesh's JSON as a short human-readable report.
+std::string FormatEvalMesh(const nlohmann::json& eval);
 
 }  // namespace vantage::apps

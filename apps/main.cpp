@@ -124,6 +124,28 @@ int main(int argc, char** argv) {
     rec_cmd->add_flag("--overwrite", rec.overwrite, "Replace existing outputs");
     rec_cmd->add_flag("--quiet", rec.quiet, "No progress output");
 
+    // eval
+    auto* eval_cmd = app.add_subcommand("eval", "Evaluate outputs against ground truth");
+    eval_cmd->require_subcommand(1);
+    vantage::apps::EvalMeshArgs evm;
+    auto* evm_cmd = eval_cmd->add_subcommand(
+            "mesh", "Mesh accuracy (vertex to GT surface) and completeness (GT to mesh)");
+    evm_cmd->add_option("MESH", evm.mesh_path, "Reconstructed mesh (PLY)")->required();
+    evm_cmd->add_option("GT", evm.gt_path, "Ground-truth mesh (PLY, same world frame)")->required();
+    evm_cmd->add_option("--threshold", evm.options.threshold_m,
+                        "Inlier distance for precision and completeness, metres")
+            ->capture_default_str();
+    evm_cmd->add_option("--spacing", evm.options.sample_spacing_m,
+                        "GT surface sample spacing, metres")
+            ->capture_default_str();
+    evm_cmd->add_option("--max-distance", evm.options.max_distance_m, "Search radius, metres")
+            ->capture_default_str();
+    evm_cmd->add_flag("--crop", evm.options.crop_to_mesh,
+                      "Only GT samples inside the mesh's bounding box (+ --crop-margin)");
+    evm_cmd->add_option("--crop-margin", evm.options.crop_margin_m, "Crop box dilation, metres")
+            ->capture_default_str();
+    evm_cmd->add_option("--json", evm.json_out, "Also write the result as JSON to this file");
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -165,6 +187,8 @@ int main(int argc, char** argv) {
                       << j["integrate_ms"]["p90"].get<double>() << " ms; mesh "
                       << j["mesh"]["triangles"] << " triangles in " << j["mesh_seconds"].get<double>()
                       << " s -> " << rec.out_dir << "\n";
+        } else if (*evm_cmd) {
+            std::cout << vantage::apps::FormatEvalMesh(vantage::apps::RunEvalMesh(evm));
         } else if (*info_cmd) {
             info.reader.format = vantage::ParseDatasetFormat(info_format);
             const auto j = vantage::apps::RunInfo(info);

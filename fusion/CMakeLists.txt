@@ -3,5 +3,6 @@ vantage_add_library(NAME fusion
     tsdf_volume.cpp
     marching_cubes.cpp
     ply_io.cpp
+    mesh_eval.cpp
   PUBLIC_LIBS vantage::core OpenVDB::openvdb
   PRIVATE_LIBS TBB::tbb)

@@ -15,7 +15,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -89,14 +88,14 @@ bool ParseType(std::string_view name, PlyType* type) {
         PlyType type;
     };
     static constexpr Entry kTypes[] = {
-            {"char", PlyType::kInt8},       {"int8", PlyType::kInt8},
-            {"uchar", PlyType::kUint8},     {"uint8", PlyType::kUint8},
-            {"short", PlyType::kInt16},     {"int16", PlyType::kInt16},
-            {"ushort", PlyType::kUint16},   {"uint16", PlyType::kUint16},
-            {"int", PlyType::kInt32},       {"int32", PlyType::kInt32},
-            {"uint", PlyType::kUint32},     {"uint32", PlyType::kUint32},
-            {"float", PlyType::kFloat32},   {"float32", PlyType::kFloat32},
-            {"double", PlyType::kFloat64},  {"float64", PlyType::kFloat64},
+        {"char", PlyType::kInt8},      {"int8", PlyType::kInt8},
+        {"uchar", PlyType::kUint8},    {"uint8", PlyType::kUint8},
+        {"short", PlyType::kInt16},    {"int16", PlyType::kInt16},
+        {"ushort", PlyType::kUint16},  {"uint16", PlyType::kUint16},
+        {"int", PlyType::kInt32},      {"int32", PlyType::kInt32},
+        {"uint", PlyType::kUint32},    {"uint32", PlyType::kUint32},
+        {"float", PlyType::kFloat32},  {"float32", PlyType::kFloat32},
+        {"double", PlyType::kFloat64}, {"float64", PlyType::kFloat64},
     };
     for (const Entry& e : kTypes) {
         if (e.name == name) {
@@ -110,13 +109,17 @@ bool ParseType(std::string_view name, PlyType* type) {
 std::size_t TypeSize(PlyType t) {
     switch (t) {
         case PlyType::kInt8:
-        case PlyType::kUint8: return 1;
+        case PlyType::kUint8:
+            return 1;
         case PlyType::kInt16:
-        case PlyType::kUint16: return 2;
+        case PlyType::kUint16:
+            return 2;
         case PlyType::kInt32:
         case PlyType::kUint32:
-        case PlyType::kFloat32: return 4;
-        case PlyType::kFloat64: return 8;
+        case PlyType::kFloat32:
+            return 4;
+        case PlyType::kFloat64:
+            return 8;
     }
     return 0;
 }
@@ -125,14 +128,22 @@ bool IsInteger(PlyType t) { return t != PlyType::kFloat32 && t != PlyType::kFloa
 
 const char* TypeName(PlyType t) {
     switch (t) {
-        case PlyType::kInt8: return "char";
-        case PlyType::kUint8: return "uchar";
-        case PlyType::kInt16: return "short";
-        case PlyType::kUint16: return "ushort";
-        case PlyType::kInt32: return "int";
-        case PlyType::kUint32: return "uint";
-        case PlyType::kFloat32: return "float";
-        case PlyType::kFloat64: return "double";
+        case PlyType::kInt8:
+            return "char";
+        case PlyType::kUint8:
+            return "uchar";
+        case PlyType::kInt16:
+            return "short";
+        case PlyType::kUint16:
+            return "ushort";
+        case PlyType::kInt32:
+            return "int";
+        case PlyType::kUint32:
+            return "uint";
+        case PlyType::kFloat32:
+            return "float";
+        case PlyType::kFloat64:
+            return "double";
     }
     return "?";
 }
@@ -241,8 +252,9 @@ PlyHeader ParseHeader(const std::string& path, std::string_view data) {
             const auto r = std::from_chars(w[2].data(), w[2].data() + w[2].size(), e.count);
             if (r.ec != std::errc() || r.ptr != w[2].data() + w[2].size()) {
                 throw IoError(path, line_no,
-                              "bad element count '" + std::string(w[2]) + "' (need an integer "
-                              ">= 0)");
+                              "bad element count '" + std::string(w[2]) +
+                                  "' (need an integer "
+                                  ">= 0)");
             }
             for (const PlyElement& other : header.elements) {
                 if (other.name == e.name) {
@@ -266,8 +278,9 @@ PlyHeader ParseHeader(const std::string& path, std::string_view data) {
                                   "unknown property type '" + std::string(w[2]) + "'");
                 }
                 if (!IsInteger(p.count_type)) {
-                    throw IoError(path, line_no, "a list count must have an integer type, not '" +
-                                                         std::string(w[2]) + "'");
+                    throw IoError(
+                        path, line_no,
+                        "a list count must have an integer type, not '" + std::string(w[2]) + "'");
                 }
                 if (!ParseType(w[3], &p.type)) {
                     throw IoError(path, line_no,
@@ -276,7 +289,8 @@ PlyHeader ParseHeader(const std::string& path, std::string_view data) {
                 p.is_list = true;
                 p.name = std::string(w[4]);
             } else {
-                if (w.size() != 3) throw IoError(path, line_no, "expected 'property <type> <name>'");
+                if (w.size() != 3)
+                    throw IoError(path, line_no, "expected 'property <type> <name>'");
                 if (!ParseType(w[1], &p.type)) {
                     throw IoError(path, line_no,
                                   "unknown property type '" + std::string(w[1]) + "'");
@@ -295,7 +309,7 @@ PlyHeader ParseHeader(const std::string& path, std::string_view data) {
 // (type) one list length, Skip(type) passes over a value; errors name the element and instance.
 
 class BinaryBody {
-  public:
+   public:
     BinaryBody(const std::string& path, std::string_view data, std::size_t offset)
         : path_(path), p_(data.data() + offset), end_(data.data() + data.size()) {}
 
@@ -312,12 +326,18 @@ class BinaryBody {
         const auto* b = reinterpret_cast<const unsigned char*>(p_);
         p_ += n;
         switch (t) {
-            case PlyType::kInt8: return static_cast<std::int8_t>(b[0]);
-            case PlyType::kUint8: return b[0];
-            case PlyType::kInt16: return static_cast<std::int16_t>(U16(b));
-            case PlyType::kUint16: return U16(b);
-            case PlyType::kInt32: return static_cast<std::int32_t>(U32(b));
-            case PlyType::kUint32: return U32(b);
+            case PlyType::kInt8:
+                return static_cast<std::int8_t>(b[0]);
+            case PlyType::kUint8:
+                return b[0];
+            case PlyType::kInt16:
+                return static_cast<std::int16_t>(U16(b));
+            case PlyType::kUint16:
+                return U16(b);
+            case PlyType::kInt32:
+                return static_cast<std::int32_t>(U32(b));
+            case PlyType::kUint32:
+                return U32(b);
             case PlyType::kFloat32: {
                 const std::uint32_t bits = U32(b);
                 float f = 0;
@@ -352,7 +372,7 @@ class BinaryBody {
         throw IoError(path_, os.str());
     }
 
-  private:
+   private:
     static std::uint32_t U16(const unsigned char* b) {
         return static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8);
     }
@@ -370,7 +390,7 @@ class BinaryBody {
 };
 
 class AsciiBody {
-  public:
+   public:
     AsciiBody(const std::string& path, std::string_view data, std::size_t offset, int line)
         : path_(path), p_(data.data() + offset), end_(data.data() + data.size()), line_(line) {}
 
@@ -385,7 +405,8 @@ class AsciiBody {
     double Scalar(PlyType t) {
         const std::string_view tok = Next();
         std::string_view digits = tok;
-        if (!digits.empty() && digits.front() == '+') digits.remove_prefix(1);  // from_chars: no '+'
+        if (!digits.empty() && digits.front() == '+')
+            digits.remove_prefix(1);  // from_chars: no '+'
         double v = 0;
         const auto r = std::from_chars(digits.data(), digits.data() + digits.size(), v);
         if (r.ec == std::errc::result_out_of_range) {
@@ -419,7 +440,7 @@ class AsciiBody {
         throw IoError(path_, line_, os.str());
     }
 
-  private:
+   private:
     /// Skips white space, counting the newlines it passes into pending_lines_: line_ only moves
     /// when the next token starts, so that an error at the end of the file names the last line
     /// that has data.
@@ -476,8 +497,8 @@ VertexLayout PlanVertices(const std::string& path, const PlyElement& e) {
     const int x = scalar("x"), y = scalar("y"), z = scalar("z");
     for (const auto& [idx, name] : {std::pair{x, "x"}, std::pair{y, "y"}, std::pair{z, "z"}}) {
         if (idx < 0) {
-            throw IoError(path, e.line, std::string("element vertex has no property '") + name +
-                                                "'");
+            throw IoError(path, e.line,
+                          std::string("element vertex has no property '") + name + "'");
         }
     }
     layout.roles[x] = VertexRole::kX;
@@ -496,8 +517,8 @@ VertexLayout PlanVertices(const std::string& path, const PlyElement& e) {
             if (e.properties[i].type != PlyType::kUint8) {
                 throw IoError(path, e.properties[i].line,
                               "colour property '" + e.properties[i].name + "' has type " +
-                                      TypeName(e.properties[i].type) +
-                                      "; only uchar colours are supported");
+                                  TypeName(e.properties[i].type) +
+                                  "; only uchar colours are supported");
             }
         }
         layout.roles[r] = VertexRole::kRed;
@@ -542,10 +563,7 @@ std::size_t MinInstanceBytes(const PlyElement& e, PlyFormat format) {
 }
 
 template <class Body>
-void CheckCountFits(const std::string& path,
-                    Body& body,
-                    const PlyElement& e,
-                    PlyFormat format) {
+void CheckCountFits(const std::string& path, Body& body, const PlyElement& e, PlyFormat format) {
     const std::size_t per = MinInstanceBytes(e, format);
     if (per == 0 || e.count == 0) return;
     const std::size_t available = body.remaining() + (format == PlyFormat::kAscii ? 1 : 0);
@@ -575,20 +593,33 @@ void ReadVertices(Body& body, const PlyElement& e, const VertexLayout& layout, T
             }
             const double v = body.Scalar(p.type);
             switch (role) {
-                case VertexRole::kX: xyz[0] = v; break;
-                case VertexRole::kY: xyz[1] = v; break;
-                case VertexRole::kZ: xyz[2] = v; break;
-                case VertexRole::kNx: mesh->normals[i].x() = static_cast<float>(v); break;
-                case VertexRole::kNy: mesh->normals[i].y() = static_cast<float>(v); break;
-                case VertexRole::kNz: mesh->normals[i].z() = static_cast<float>(v); break;
+                case VertexRole::kX:
+                    xyz[0] = v;
+                    break;
+                case VertexRole::kY:
+                    xyz[1] = v;
+                    break;
+                case VertexRole::kZ:
+                    xyz[2] = v;
+                    break;
+                case VertexRole::kNx:
+                    mesh->normals[i].x() = static_cast<float>(v);
+                    break;
+                case VertexRole::kNy:
+                    mesh->normals[i].y() = static_cast<float>(v);
+                    break;
+                case VertexRole::kNz:
+                    mesh->normals[i].z() = static_cast<float>(v);
+                    break;
                 case VertexRole::kRed:
                 case VertexRole::kGreen:
                 case VertexRole::kBlue:
                     if (v < 0 || v > 255) body.Fail("colour value out of [0, 255]");
                     mesh->colors[i][static_cast<int>(role) - static_cast<int>(VertexRole::kRed)] =
-                            static_cast<std::uint8_t>(v);
+                        static_cast<std::uint8_t>(v);
                     break;
-                case VertexRole::kIgnore: break;
+                case VertexRole::kIgnore:
+                    break;
             }
         }
         const Eigen::Vector3f pf(static_cast<float>(xyz[0]), static_cast<float>(xyz[1]),
@@ -614,8 +645,9 @@ void ReadFaces(const std::string& path,
         throw IoError(path, lp.line, "face property '" + lp.name + "' must be a list");
     }
     if (!IsInteger(lp.type)) {
-        throw IoError(path, lp.line, "face indices must have an integer type, not " +
-                                             std::string(TypeName(lp.type)));
+        throw IoError(
+            path, lp.line,
+            "face indices must have an integer type, not " + std::string(TypeName(lp.type)));
     }
     mesh->triangles.reserve(mesh->triangles.size() + e.count);
     std::vector<int> poly;
@@ -681,10 +713,13 @@ TriangleMesh ReadBody(const std::string& path, const PlyHeader& header, Body& bo
 std::string ReadWholeFile(const std::string& path) {
     std::error_code ec;
     if (!fs::is_regular_file(path, ec)) throw IoError(path, "file does not exist");
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) throw IoError(path, "cannot read the file size: " + ec.message());
     std::ifstream in(path, std::ios::binary);
     if (!in) throw IoError(path, "cannot open the file");
-    std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) throw IoError(path, "read error");
+    std::string data(static_cast<std::size_t>(size), '\0');
+    in.read(data.data(), static_cast<std::streamsize>(size));
+    if (static_cast<std::uintmax_t>(in.gcount()) != size) throw IoError(path, "read error");
     return data;
 }
 
@@ -702,15 +737,15 @@ void WritePly(const std::string& path, const TriangleMesh& mesh) {
     const bool colors = !mesh.colors.empty() && nv > 0;
 
     std::string bytes =
-            "ply\n"
-            "format binary_little_endian 1.0\n"
-            "comment vantage TriangleMesh: world frame, metres\n"
-            "element vertex " +
-            std::to_string(nv) +
-            "\n"
-            "property float x\n"
-            "property float y\n"
-            "property float z\n";
+        "ply\n"
+        "format binary_little_endian 1.0\n"
+        "comment vantage TriangleMesh: world frame, metres\n"
+        "element vertex " +
+        std::to_string(nv) +
+        "\n"
+        "property float x\n"
+        "property float y\n"
+        "property float z\n";
     if (normals) bytes += "property float nx\nproperty float ny\nproperty float nz\n";
     if (colors) bytes += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
     bytes += "element face " + std::to_string(mesh.triangles.size()) +

@@ -49,7 +49,12 @@ struct LeafKey {
     bool operator==(const LeafKey& o) const { return x == o.x && y == o.y && z == o.z; }
 };
 
-inline int RoundToInt(float x) { return static_cast<int>(std::floor(x + 0.5f)); }
+/// floor(x + 0.5) without a libm call (the baseline x86-64 target has no SSE4.1 roundss).
+inline int RoundToInt(float x) {
+    const float y = x + 0.5f;
+    const int i = static_cast<int>(y);  // truncates toward zero
+    return i - (y < static_cast<float>(i));
+}
 
 constexpr int kPackBits = 21;
 constexpr std::int64_t kPackBias = std::int64_t{1} << (kPackBits - 1);
@@ -355,6 +360,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     const float max_weight = options_.max_weight;
     const bool carve = options_.carve;
     std::vector<std::size_t> updated(leaves.size(), 0), carved(leaves.size(), 0);
+    const float width_f = static_cast<float>(cam.width), height_f = static_cast<float>(cam.height);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t li = r.begin(); li < r.end(); ++li) {
@@ -377,9 +383,10 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
                         const float uf = cam.fx * pc.x() * inv_z + cam.cx;
                         const float vf = cam.fy * pc.y() * inv_z + cam.cy;
                         // Nearest pixel centre (integer (u, v) is the centre).
-                        const int u = RoundToInt(uf);
-                        const int v = RoundToInt(vf);
-                        if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+                        // Nearest pixel: u + 0.5 in [0, width) truncates to it exactly.
+                        const float uh = uf + 0.5f, vh = vf + 0.5f;
+                        if (!(uh >= 0.f && vh >= 0.f && uh < width_f && vh < height_f)) continue;
+                        const int u = static_cast<int>(uh), v = static_cast<int>(vh);
                         const float d = frame.depth.ptr<float>(v)[u];
                         if (!(d >= dmin && d <= dmax)) continue;
                         const float sdf = d - pc.z();

@@ -1,11 +1,17 @@
 #!/usr/bin/env bash
 # The main job on the built-in default scene: sets up and builds, synthesizes the scene with
-# exact ground truth into out/default/scene, and describes it with `vantage info`.
+# exact ground truth, describes it, fuses it into a TSDF mesh and scores the mesh against the
+# ground-truth surface. Outputs go to out/default (OUT_DIR overrides).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
 out="${OUT_DIR:-out/default}"
+vantage=./build/apps/vantage
 mkdir -p "$out"
-./build/apps/vantage synth --out "$out/scene" --overwrite
-./build/apps/vantage info "$out/scene" --json "$out/info.json"
-echo "outputs in $out: scene/ (TUM-format sequence, GT depth, GT mesh), info.json"
+$vantage synth --out "$out/scene" --overwrite
+$vantage info "$out/scene" --json "$out/info.json"
+$vantage reconstruct "$out/scene" --out "$out/reconstruction" --overwrite
+$vantage eval mesh "$out/reconstruction/mesh.ply" "$out/scene/mesh_gt.ply" --crop \
+  --json "$out/mesh_eval.json"
+echo "outputs in $out: scene/ (TUM-format sequence, GT depth, GT mesh), info.json,"
+echo "  reconstruction/ (mesh.ply, tsdf.vdb, summary.json), mesh_eval.json"

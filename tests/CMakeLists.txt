@@ -21,10 +21,17 @@ vantage_add_test(NAME datasets_realdata_test
 vantage_add_test(NAME fusion_test
   SRCS
     fusion/tsdf_volume_test.cpp
-  LIBS vantage::fusion TBB::tbb)
+    fusion/ply_io_test.cpp
+    fusion/mesh_eval_test.cpp
+  LIBS vantage::fusion vantage::datasets TBB::tbb)
 
 vantage_add_test(NAME apps_test
   SRCS apps/cli_test.cpp
   LIBS vantage_cli)
 target_compile_definitions(apps_test PRIVATE VANTAGE_BINARY="$<TARGET_FILE:vantage>")
 add_dependencies(apps_test vantage)
+
+vantage_add_test(NAME apps_realdata_test
+  SRCS apps/reconstruct_realdata_test.cpp
+  LIBS vantage_cli
+  LABELS realdata)

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "apps/commands.h"
+#include "apps/reconstruct_command.h"
 #include "tests/support/temp_dir.h"
 
 namespace vantage::apps {
@@ -80,6 +81,41 @@ TEST(Cli, SynthThenInfoOnTheBuiltInScene) {
     // Exact GT poses: the pose check is at the level of the sensor noise.
     ASSERT_TRUE(j.contains("pose_check"));
     EXPECT_LT(j["pose_check"]["median_abs_dz_m"].get<double>(), 0.02);
+}
+
+TEST(Cli, ReconstructWritesMeshVolumeAndSummary) {
+    testing::TempDir dir;
+    const std::string scene = dir.file("scene");
+    ASSERT_EQ(Vantage("synth --out " + scene + " --frames 9 --size 160x120 --no-noise").code, 0);
+    const std::string out = dir.file("rec");
+    const CliRun rec = Vantage("reconstruct " + scene + " --out " + out +
+                               " --voxel-size 0.02 --trunc-voxels 3 --progress-every 1");
+    ASSERT_EQ(rec.code, 0) << rec.out;
+    EXPECT_NE(rec.out.find("fused 3/3 frames"), std::string::npos) << rec.out;  // no terminal
+    for (const char* f : {"mesh.ply", "tsdf.vdb", "summary.json"}) {
+        EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << f;
+    }
+    std::ifstream in(out + "/summary.json");
+    const auto j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["frames_fused"].get<int>(), 3);
+    EXPECT_EQ(j["options"]["voxel_size_m"].get<double>(), 0.02);
+    EXPECT_GT(j["mesh"]["triangles"].get<int>(), 100);
+    EXPECT_GT(j["peak_rss_bytes"].get<double>(), 0);
+    for (const char* k : {"median", "p90"}) EXPECT_TRUE(j["integrate_ms"].contains(k));
+    // Existing outputs are kept unless --overwrite.
+    EXPECT_EQ(Vantage("reconstruct " + scene + " --out " + out).code, 1);
+    EXPECT_EQ(Vantage("reconstruct " + scene + " --out " + out + " --overwrite --carve --quiet "
+                      "--no-color --stride 2 --max-frames 1").code, 0);
+    EXPECT_EQ(Vantage("reconstruct " + scene + " --out " + out + " --voxel-size -1").code, 2);
+    // The mesh scores against the scene's GT surface: accuracy well under a voxel.
+    const CliRun ev = Vantage("eval mesh " + out + "/mesh.ply " + scene + "/mesh_gt.ply --crop "
+                              "--json " + dir.file("eval.json"));
+    ASSERT_EQ(ev.code, 0) << ev.out;
+    std::ifstream ein(dir.file("eval.json"));
+    const auto e = nlohmann::json::parse(ein);
+    ASSERT_TRUE(e.contains("result")) << e.dump();
+    EXPECT_LT(e["result"]["accuracy_median_m"].get<double>(), 0.004);  // < 0.2 voxel
+    EXPECT_GT(e["result"]["precision"].get<double>(), 0.99);
 }
 
 TEST(Cli, RunInfoValidatesArguments) {
