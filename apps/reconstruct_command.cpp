@@ -104,6 +104,7 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     TsdfVolume volume(args.fusion);
     std::vector<double> integrate_ms;
     std::size_t fused = 0, dropped = 0, with_color = 0;
+    double sum_leaves = 0, sum_voxels = 0, sum_carved = 0, sum_new = 0;
     Progress progress(picked.size(), args.progress_every, args.quiet);
     const auto t0 = std::chrono::steady_clock::now();
     for (std::size_t k = 0; k < picked.size(); ++k) {
@@ -118,6 +119,10 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
         if (color_of[i] >= 0) color = seq.LoadColorFrame(static_cast<std::size_t>(color_of[i]));
         const IntegrationStats st = volume.Integrate(*frame, color ? &*color : nullptr);
         integrate_ms.push_back(st.seconds * 1e3);
+        sum_leaves += st.leaves_updated;
+        sum_voxels += st.voxels_updated;
+        sum_carved += st.voxels_carved;
+        sum_new += st.leaves_allocated;
         ++fused;
         with_color += color.has_value();
         progress.Update(k + 1, st.seconds * 1e3);
@@ -155,6 +160,10 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
                                                  : std::accumulate(steady.begin(), steady.end(), 0.0) /
                                                            steady.size()},
                          {"warmup_frames_dropped", warmup}};
+    j["per_frame_mean"] = {{"leaves_updated", sum_leaves / fused},
+                           {"leaves_allocated", sum_new / fused},
+                           {"voxels_updated", sum_voxels / fused},
+                           {"voxels_carved", sum_carved / fused}};
     j["fusion_seconds_total"] = total_s;
     j["mesh_seconds"] = mesh_s;
     j["mesh"] = {{"vertices", mesh.vertices.size()}, {"triangles", mesh.triangles.size()}};

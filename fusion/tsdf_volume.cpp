@@ -80,7 +80,7 @@ inline LeafKey UnpackLeaf(std::uint64_t key) {
 /// pixels name them hundreds of thousands of times).
 class LeafSet {
   public:
-    LeafSet() : slots_(1 << 12, kEmpty) {}
+    LeafSet() : slots_(std::size_t{1} << 12, kEmpty) {}
     void Insert(std::uint64_t key) {
         if (2 * (size_ + 1) > slots_.size()) Grow();
         InsertNoGrow(key);
@@ -95,7 +95,8 @@ class LeafSet {
     static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
     void InsertNoGrow(std::uint64_t key) {
         const std::size_t mask = slots_.size() - 1;
-        std::size_t i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 20) & mask;
+        // Fibonacci hashing: the TOP bits of the product depend on every bit of the key.
+        std::size_t i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_);
         while (slots_[i] != kEmpty) {
             if (slots_[i] == key) return;
             i = (i + 1) & mask;
@@ -106,6 +107,7 @@ class LeafSet {
     void Grow() {
         std::vector<std::uint64_t> old(slots_.size() * 2, kEmpty);
         old.swap(slots_);
+        --shift_;
         size_ = 0;
         for (const std::uint64_t k : old) {
             if (k != kEmpty) InsertNoGrow(k);
@@ -113,6 +115,7 @@ class LeafSet {
     }
     std::vector<std::uint64_t> slots_;
     std::size_t size_ = 0;
+    int shift_ = 64 - 12;  // 64 - log2(slots_.size())
 };
 
 /// Camera model in float, relative to the volume frame (volume coordinates in voxels).
@@ -362,7 +365,8 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     std::vector<std::size_t> updated(leaves.size(), 0), carved(leaves.size(), 0);
     const float width_f = static_cast<float>(cam.width), height_f = static_cast<float>(cam.height);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
+                      [&, trunc, dmin, dmax, carve, weighting, max_weight, voxel](
+                              const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t li = r.begin(); li < r.end(); ++li) {
             FloatLeaf& tleaf = *leaves[li];
             const Coord o = tleaf.origin();
@@ -370,6 +374,12 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
             ColorLeaf* cleaf = use_color ? color_->tree().probeLeaf(o) : nullptr;
             float* tsdf_buf = tleaf.buffer().data();
             float* w_buf = wleaf->buffer().data();
+            // Locals, not captures: the stores into the leaf buffers could alias captured floats
+            // and would force the compiler to reload every constant per voxel.
+            const float fx = cam.fx, fy = cam.fy, cx = cam.cx + 0.5f, cy = cam.cy + 0.5f;
+            const float wf = width_f, hf = height_f;
+            const unsigned char* depth_data = frame.depth.data;
+            const std::size_t depth_step = frame.depth.step[0];
             std::size_t n_up = 0, n_carve = 0;
             const Eigen::Vector3f dz = cam.R.col(2) * voxel;
             for (int x = 0; x < kLeafDim; ++x) {
@@ -380,14 +390,13 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
                     for (int z = 0; z < kLeafDim; ++z, pc += dz) {
                         if (pc.z() <= 0.f) continue;
                         const float inv_z = 1.f / pc.z();
-                        const float uf = cam.fx * pc.x() * inv_z + cam.cx;
-                        const float vf = cam.fy * pc.y() * inv_z + cam.cy;
-                        // Nearest pixel centre (integer (u, v) is the centre).
                         // Nearest pixel: u + 0.5 in [0, width) truncates to it exactly.
-                        const float uh = uf + 0.5f, vh = vf + 0.5f;
-                        if (!(uh >= 0.f && vh >= 0.f && uh < width_f && vh < height_f)) continue;
+                        const float uh = fx * pc.x() * inv_z + cx;
+                        const float vh = fy * pc.y() * inv_z + cy;
+                        if (!(uh >= 0.f && vh >= 0.f && uh < wf && vh < hf)) continue;
                         const int u = static_cast<int>(uh), v = static_cast<int>(vh);
-                        const float d = frame.depth.ptr<float>(v)[u];
+                        const float d = reinterpret_cast<const float*>(
+                                depth_data + depth_step * static_cast<std::size_t>(v))[u];
                         if (!(d >= dmin && d <= dmax)) continue;
                         const float sdf = d - pc.z();
                         if (sdf < -trunc) continue;
