@@ -11,6 +11,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(VANTAGE_WERROR "Treat warnings as errors (CI)" OFF)
 option(VANTAGE_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(VANTAGE_WITH_OPEN3D "Build the Open3D 0.16 benchmark peer (scripts/bench-fusion.sh)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -7,3 +7,8 @@ target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion nlohm
 add_executable(vantage main.cpp)
 target_compile_options(vantage PRIVATE ${VANTAGE_WARNING_FLAGS})
 target_link_libraries(vantage PRIVATE vantage_cli CLI11::CLI11 TBB::tbb)
+
+# Benchmark peers link Open3D, which no other target may see.
+if(VANTAGE_WITH_OPEN3D)
+  add_subdirectory(bench)
+endif()

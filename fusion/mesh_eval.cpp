@@ -1,16 +1,16 @@
 #include "fusion/mesh_eval.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
-
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <numeric>
 #include <utility>
+
+#include <Eigen/Geometry>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "datasets/error.h"
 
@@ -121,10 +121,44 @@ double LowerQuantile(std::vector<double>* values, std::size_t num, std::size_t d
 struct WeightedDistance {
     float distance_m;
     float weight_m2;
-    bool operator<(const WeightedDistance& o) const {
-        return distance_m < o.distance_m || (distance_m == o.distance_m && weight_m2 < o.weight_m2);
-    }
 };
+
+/// Lower weighted quantile: the smallest distance d whose cumulative weight (in distance order)
+/// reaches fraction q of the total. Weighted quickselect (expected O(n)): each round partitions
+/// around a pivot with nth_element and keeps the side where the cumulative weight crosses. Any
+/// order consistent with the distances gives the same value, so the answer is unique even with
+/// ties. Reorders samples; NaN when empty.
+double WeightedLowerQuantile(std::vector<WeightedDistance>* samples, double q) {
+    if (samples->empty()) return kNaN;
+    double total = 0;
+    for (const WeightedDistance& s : *samples) total += s.weight_m2;
+    const double target = q * total;
+    auto by_distance = [](const WeightedDistance& a, const WeightedDistance& b) {
+        return a.distance_m < b.distance_m;
+    };
+    auto lo = samples->begin(), hi = samples->end();
+    double below = 0;  // weight of the samples before lo (all nearer than those in [lo, hi))
+    while (hi - lo > 1) {
+        const auto mid = lo + (hi - lo) / 2;
+        std::nth_element(lo, mid, hi, by_distance);
+        double left = 0;
+        for (auto it = lo; it != mid; ++it) left += it->weight_m2;
+        if (below + left >= target) {
+            hi = mid;  // crosses inside [lo, mid)
+        } else if (below + left + mid->weight_m2 >= target) {
+            return mid->distance_m;
+        } else {
+            below += left + mid->weight_m2;
+            lo = mid + 1;
+        }
+    }
+    // One sample left, or an empty range whose successor *lo (the previous pivot, the nearest of
+    // the rest) is the answer; past the end only if rounding kept the sums below target.
+    if (lo == samples->end()) {
+        return std::max_element(samples->begin(), samples->end(), by_distance)->distance_m;
+    }
+    return lo->distance_m;
+}
 
 /// Per-GT-triangle sums of the completeness loop, reduced serially in triangle order so that the
 /// totals do not depend on how TBB split the loop.
@@ -150,40 +184,53 @@ MeshDistanceQuery::MeshDistanceQuery(const TriangleMesh& mesh) {
     const std::size_t n = mesh.triangles.size();
     VANTAGE_CHECK_ARG(n < std::numeric_limits<std::uint32_t>::max() / 2,
                       "MeshDistanceQuery: " << n << " triangles");
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+        VANTAGE_CHECK_ARG(mesh.vertices[i].allFinite(),
+                          "MeshDistanceQuery: vertex " << i << " is not finite");
+    }
     std::vector<Triangle> tris(n);
     std::vector<Vector3d> centroids(n);
-    for (std::size_t t = 0; t < n; ++t) {
-        const Eigen::Vector3i& f = mesh.triangles[t];
-        Triangle& tri = tris[t];
-        tri.a = mesh.World(static_cast<std::size_t>(f[0]));
-        tri.b = mesh.World(static_cast<std::size_t>(f[1]));
-        tri.c = mesh.World(static_cast<std::size_t>(f[2]));
-        VANTAGE_CHECK_ARG(tri.a.allFinite() && tri.b.allFinite() && tri.c.allFinite(),
-                          "MeshDistanceQuery: triangle " << t << " has a non-finite corner");
-        tri.n = UnitNormalOrZero(tri.a, tri.b, tri.c);
-        centroids[t] = (tri.a + tri.b + tri.c) / 3.0;
-    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                          for (std::size_t t = range.begin(); t != range.end(); ++t) {
+                              const Eigen::Vector3i& f = mesh.triangles[t];
+                              Triangle& tri = tris[t];
+                              tri.a = mesh.World(static_cast<std::size_t>(f[0]));
+                              tri.b = mesh.World(static_cast<std::size_t>(f[1]));
+                              tri.c = mesh.World(static_cast<std::size_t>(f[2]));
+                              tri.n = UnitNormalOrZero(tri.a, tri.b, tri.c);
+                              centroids[t] = (tri.a + tri.b + tri.c) / 3.0;
+                          }
+                      });
     if (n == 0) return;
     std::vector<std::uint32_t> order(n);
     std::iota(order.begin(), order.end(), 0u);
-    nodes_.reserve(2 * (n / 4 + 1));
-    Build(&order, 0, static_cast<std::uint32_t>(n), tris, centroids);
+    const auto count = static_cast<std::uint32_t>(n);
+    nodes_.resize(SubtreeNodes(count));
+    Build(&order, 0, count, 0, tris, centroids);
     triangles_.resize(n);
-    for (std::size_t i = 0; i < n; ++i) triangles_[i] = tris[order[i]];
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                          for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                              triangles_[i] = tris[order[i]];
+                          }
+                      });
 }
 
-std::uint32_t MeshDistanceQuery::Build(std::vector<std::uint32_t>* order,
-                                       std::uint32_t begin,
-                                       std::uint32_t end,
-                                       const std::vector<Triangle>& tris,
-                                       const std::vector<Vector3d>& centroids) {
+std::uint32_t MeshDistanceQuery::SubtreeNodes(std::uint32_t n) {
+    return n <= kLeafSize ? 1 : 1 + SubtreeNodes(n / 2) + SubtreeNodes(n - n / 2);
+}
+
+void MeshDistanceQuery::Build(std::vector<std::uint32_t>* order,
+                              std::uint32_t begin,
+                              std::uint32_t end,
+                              std::uint32_t index,
+                              const std::vector<Triangle>& tris,
+                              const std::vector<Vector3d>& centroids) {
     // Measured on Replica office0 (50k and 800k triangles): a binned SAH build answered only
     // ~10% faster, float or two-children-per-node boxes were slower (the traversal is bound by
     // branches, not memory), and leaves of 2-16 triangles performed alike.
-    constexpr std::uint32_t kLeafSize = 4;
-    const auto index = static_cast<std::uint32_t>(nodes_.size());
-    nodes_.emplace_back();
-    Node node;
+    Node& node = nodes_[index];
     Eigen::AlignedBox3d box, centroid_box;
     for (std::uint32_t i = begin; i < end; ++i) {
         const Triangle& t = tris[(*order)[i]];
@@ -197,12 +244,13 @@ std::uint32_t MeshDistanceQuery::Build(std::vector<std::uint32_t>* order,
     if (end - begin <= kLeafSize) {
         node.index = begin;
         node.count = end - begin;
-        nodes_[index] = node;
-        return index;
+        return;
     }
     // Median split on the longest axis of the centroids: balanced (depth <= log2(n)), so a
-    // fixed traversal stack suffices. Ties break by triangle index: the tree is a function of
-    // the mesh alone.
+    // fixed traversal stack suffices, and the tree's shape depends on n alone, so every node's
+    // index is known before its subtree is built (left child = index + 1, right child after the
+    // left subtree): large subtrees are built in parallel with the same result. Ties break by
+    // triangle index: the tree is a function of the mesh alone.
     int axis = 0;
     centroid_box.sizes().maxCoeff(&axis);
     const std::uint32_t mid = begin + (end - begin) / 2;
@@ -211,11 +259,17 @@ std::uint32_t MeshDistanceQuery::Build(std::vector<std::uint32_t>* order,
                          const double cl = centroids[l][axis], cr = centroids[r][axis];
                          return cl < cr || (cl == cr && l < r);
                      });
-    Build(order, begin, mid, tris, centroids);  // left child = index + 1
-    node.index = Build(order, mid, end, tris, centroids);
+    const std::uint32_t left = index + 1, right = left + SubtreeNodes(mid - begin);
+    node.index = right;
     node.count = 0;
-    nodes_[index] = node;
-    return index;
+    auto build_left = [&] { Build(order, begin, mid, left, tris, centroids); };
+    auto build_right = [&] { Build(order, mid, end, right, tris, centroids); };
+    if (end - begin > 16384) {
+        tbb::parallel_invoke(build_left, build_right);
+    } else {
+        build_left();
+        build_right();
+    }
 }
 
 double MeshDistanceQuery::Distance(const Vector3d& p_w, double max_distance_m) const {
@@ -452,25 +506,11 @@ MeshEvalResult EvaluateMesh(const TriangleMesh& mesh,
     result.completeness = result.gt_samples > 0 ? area_within / area : kNaN;
     result.completeness_mean_m = result.gt_samples > 0 ? weighted_distance / area : kNaN;
 
-    // Area-weighted lower median: sort the evaluated samples by distance (a total order, so the
-    // sorted array and the answer are unique) and walk the cumulative weight.
+    // Area-weighted lower median of the evaluated samples.
     samples.erase(std::remove_if(samples.begin(), samples.end(),
                                  [](const WeightedDistance& s) { return s.distance_m < 0.f; }),
                   samples.end());
-    result.completeness_median_m = kNaN;
-    if (!samples.empty()) {
-        tbb::parallel_sort(samples.begin(), samples.end());
-        double total = 0;
-        for (const WeightedDistance& s : samples) total += s.weight_m2;
-        double cumulative = 0;
-        for (const WeightedDistance& s : samples) {
-            cumulative += s.weight_m2;
-            if (cumulative >= 0.5 * total) {
-                result.completeness_median_m = s.distance_m;
-                break;
-            }
-        }
-    }
+    result.completeness_median_m = WeightedLowerQuantile(&samples, 0.5);
 
     const double p = result.precision, r = result.completeness;
     result.f_score = (p == 0 || r == 0) ? 0.0 : 2 * p * r / (p + r);

@@ -5,10 +5,11 @@
 /// precision, recall and F-score at a distance threshold. Every distance is an exact
 /// point-to-triangle distance in double precision, found with an AABB tree.
 
-#include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "fusion/mesh.h"
 
@@ -28,15 +29,16 @@ double PointTriangleDistance(const Eigen::Vector3d& p,
 
 /// Distances from world points to the surface of a triangle mesh (its triangles, not its
 /// vertices), as computed by PointTriangleDistance. An AABB tree (median split on the longest
-/// centroid axis, <= 4 triangles per leaf) is built once, serially, in O(n log n); a query
-/// descends nearest child first and prunes every box (and every triangle plane) farther than
-/// the best distance so far, so its answer is the exact minimum over all triangles. Triangles
-/// are stored in world coordinates in double (96 bytes each), so meshes far from the world origin
-/// lose nothing. Immutable after construction: Distance() is thread-safe.
+/// centroid axis, <= 4 triangles per leaf) is built once in O(n log n), large subtrees in
+/// parallel with TBB (the tree does not depend on the thread count). A query descends nearest
+/// child first and prunes every box (and every triangle plane) farther than the best distance so
+/// far, so its answer is the exact minimum over all triangles. Triangles are stored in world
+/// coordinates in double (96 bytes each), so meshes far from the world origin lose nothing.
+/// Immutable after construction: Distance() is thread-safe.
 class MeshDistanceQuery {
-   public:
+  public:
     /// @throws vantage::InvalidArgument if a triangle has a vertex index outside the vertex
-    ///         array or a non-finite corner.
+    ///         array, or a vertex or origin_m is not finite.
     explicit MeshDistanceQuery(const TriangleMesh& mesh);
 
     /// min(distance from p_w to the surface, max_distance_m), m, world frame. Returns
@@ -56,7 +58,7 @@ class MeshDistanceQuery {
 
     std::size_t num_triangles() const { return triangles_.size(); }
 
-   private:
+  private:
     struct Node {
         double lo[3], hi[3];  // bounding box of the node's triangles, world, m
         std::uint32_t index;  // leaf: first triangle in triangles_; inner: right child
@@ -67,11 +69,16 @@ class MeshDistanceQuery {
         Eigen::Vector3d n;        // unit normal, or 0 for a sliver (measured by its edges)
     };
 
-    std::uint32_t Build(std::vector<std::uint32_t>* order,
-                        std::uint32_t begin,
-                        std::uint32_t end,
-                        const std::vector<Triangle>& tris,
-                        const std::vector<Eigen::Vector3d>& centroids);
+    static constexpr std::uint32_t kLeafSize = 4;
+    /// Number of nodes of the tree over n triangles (its shape depends on n alone).
+    static std::uint32_t SubtreeNodes(std::uint32_t n);
+    /// Builds the subtree over order[begin, end) into nodes_[index, index + SubtreeNodes).
+    void Build(std::vector<std::uint32_t>* order,
+               std::uint32_t begin,
+               std::uint32_t end,
+               std::uint32_t index,
+               const std::vector<Triangle>& tris,
+               const std::vector<Eigen::Vector3d>& centroids);
 
     std::vector<Node> nodes_;          // depth-first; nodes_[0] is the root
     std::vector<Triangle> triangles_;  // in leaf order

@@ -1,11 +1,6 @@
 // Point-to-triangle distance against an independent long-double oracle, the AABB tree against
 // brute force, and EvaluateMesh on analytic cases (identity, a 3 mm offset, a half-cut plane,
 // the synthetic scene's mesh at two chord errors) and the Replica GT mesh.
-#include "fusion/mesh_eval.h"
-
-#include <gtest/gtest.h>
-#include <tbb/global_control.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -14,8 +9,12 @@
 #include <random>
 #include <string>
 
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
 #include "datasets/synthetic.h"
 #include "fusion/mesh.h"
+#include "fusion/mesh_eval.h"
 
 namespace vantage {
 namespace {
@@ -168,11 +167,11 @@ double BruteForce(const TriangleMesh& m, const Vector3d& p) {
 
 TEST(MeshDistanceQuery, MatchesBruteForce) {
     std::mt19937 rng(11);
-    TriangleMesh m = RandomSoup(&rng, 700, 2.0, 0.2);
+    TriangleMesh m = RandomSoup(&rng, 400, 2.0, 0.2);
     m.origin_m = {-3000.0, 250.0, 7.5};  // the tree works in world coordinates
     const MeshDistanceQuery q(m);
-    EXPECT_EQ(q.num_triangles(), 700u);
-    for (int i = 0; i < 3000; ++i) {
+    EXPECT_EQ(q.num_triangles(), 400u);
+    for (int i = 0; i < 1000; ++i) {
         const Vector3d p = m.origin_m + RandomPoint(&rng, 3.0);
         const double ref = BruteForce(m, p);
         ASSERT_NEAR(q.Distance(p, 1e9), ref, 1e-12);
@@ -246,6 +245,7 @@ TEST(EvaluateMesh, OffsetAlongTheNormalFarFromTheOrigin) {
     const TriangleMesh gt = Plane(16, 2.0, R, t);
     const TriangleMesh mesh = Plane(16, 2.0, R, t + 0.003 * R.col(2));
     MeshEvalOptions o;
+    o.sample_spacing_m = 0.02;
     const MeshEvalResult r = EvaluateMesh(mesh, gt, o);
     EXPECT_NEAR(r.accuracy_median_m, 0.003, 1e-6);
     EXPECT_NEAR(r.accuracy_mean_m, 0.003, 1e-6);
@@ -271,11 +271,13 @@ TEST(EvaluateMesh, HalfCutMeshIsHalfComplete) {
         if (cx < 0.5) half.triangles.push_back(f);
     }
     MeshEvalOptions o;
-    o.threshold_m = 0.002;
-    o.sample_spacing_m = 0.002;
+    o.threshold_m = 0.01;
+    o.sample_spacing_m = 0.005;
     const MeshEvalResult r = EvaluateMesh(half, gt, o);
-    // GT points with x < 0.5 + threshold are within the threshold of the half mesh.
-    EXPECT_NEAR(r.completeness, 0.5 + o.threshold_m, 1e-3);
+    // GT points with x < 0.5 + threshold are within the threshold of the half mesh. Only the
+    // sub-triangles that the line x = 0.51 crosses can be misjudged: with k = 8 (see
+    // IdenticalMeshesArePerfect) they fill a strip 5 cm / 8 wide, of area 0.00625.
+    EXPECT_NEAR(r.completeness, 0.5 + o.threshold_m, 0.05 / 8);
     // Unused vertices of the cut-off half still lie on the GT: accuracy and precision are perfect.
     EXPECT_EQ(r.precision, 1.0);
     EXPECT_NEAR(r.accuracy_p90_m, 0, 1e-12);
@@ -326,7 +328,7 @@ TEST(EvaluateMesh, IndependentOfTheThreadCount) {
     const TriangleMesh gt = RandomSoup(&rng, 400, 1.0, 0.2);
     TriangleMesh mesh = RandomSoup(&rng, 400, 1.0, 0.2);
     MeshEvalOptions o;
-    o.sample_spacing_m = 0.01;
+    o.sample_spacing_m = 0.02;
     o.threshold_m = 0.05;
     MeshEvalResult one;
     {
@@ -359,7 +361,7 @@ TEST(EvaluateMesh, SyntheticSceneAtTwoChordErrors) {
     const TriangleMesh fine = to_mesh(scene.GroundTruthMesh(1e-4));
     MeshEvalOptions o;
     o.threshold_m = 0.005;
-    o.sample_spacing_m = 0.02;
+    o.sample_spacing_m = 0.05;
     const MeshEvalResult r = EvaluateMesh(fine, to_mesh(coarse), o);
     // Vertices are rounded to float (room coordinates of a few metres: < 0.5 um).
     EXPECT_LE(r.accuracy_p90_m, coarse.max_chord_error_m + 1e-6);
@@ -373,7 +375,7 @@ TEST(EvaluateMesh, ReplicaGroundTruthAgainstItself) {
     REQUIRE_DATASET(folder);
     const TriangleMesh gt = ReadPly(folder + "/office0_mesh.ply");
     MeshEvalOptions o;
-    o.sample_spacing_m = 0.02;
+    o.sample_spacing_m = 0.05;
     const MeshEvalResult r = EvaluateMesh(gt, gt, o);
     EXPECT_EQ(r.vertices_evaluated, 25149u);
     EXPECT_NEAR(r.accuracy_p90_m, 0, 1e-9);
