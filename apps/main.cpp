@@ -71,7 +71,8 @@ int main(int argc, char** argv) {
     synth_cmd->add_option("--depth-delay", synth.options.depth_delay_s,
                           "Depth capture delay after colour, seconds")
             ->capture_default_str();
-    synth_cmd->add_flag("--no-noise", "Measured depth = exact depth (sensor model off)");
+    bool no_noise = false;
+    synth_cmd->add_flag("--no-noise", no_noise, "Measured depth = exact depth (sensor model off)");
     synth_cmd->add_flag("--overwrite", synth.overwrite, "Replace an existing output folder");
 
     // info
@@ -171,7 +172,7 @@ int main(int argc, char** argv) {
                 synth.options.width = w;
                 synth.options.height = h;
             }
-            if (synth_cmd->count("--no-noise")) synth.options.sensor.enabled = false;
+            if (no_noise) synth.options.sensor.enabled = false;
             const auto s = vantage::apps::RunSynth(synth);
             std::cout << "wrote " << s["color_frames"] << " colour and " << s["depth_frames"]
                       << " depth frames to " << synth.out_dir << "\n";

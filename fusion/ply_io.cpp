@@ -6,7 +6,7 @@
 // encoding (ASCII tokens or little-endian bytes) walks the elements in file order behind one
 // interface, so both encodings share every check. All multi-byte values are assembled from bytes
 // with shifts, so the code does not depend on the host's byte order.
-#include <unistd.h>
+#include "fusion/mesh.h"
 
 #include <atomic>
 #include <charconv>
@@ -22,8 +22,9 @@
 #include <system_error>
 #include <vector>
 
+#include <unistd.h>
+
 #include "datasets/error.h"
-#include "fusion/mesh.h"
 
 namespace vantage {
 namespace {
@@ -309,7 +310,7 @@ PlyHeader ParseHeader(const std::string& path, std::string_view data) {
 // (type) one list length, Skip(type) passes over a value; errors name the element and instance.
 
 class BinaryBody {
-   public:
+  public:
     BinaryBody(const std::string& path, std::string_view data, std::size_t offset)
         : path_(path), p_(data.data() + offset), end_(data.data() + data.size()) {}
 
@@ -372,7 +373,7 @@ class BinaryBody {
         throw IoError(path_, os.str());
     }
 
-   private:
+  private:
     static std::uint32_t U16(const unsigned char* b) {
         return static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8);
     }
@@ -390,7 +391,7 @@ class BinaryBody {
 };
 
 class AsciiBody {
-   public:
+  public:
     AsciiBody(const std::string& path, std::string_view data, std::size_t offset, int line)
         : path_(path), p_(data.data() + offset), end_(data.data() + data.size()), line_(line) {}
 
@@ -440,7 +441,7 @@ class AsciiBody {
         throw IoError(path_, line_, os.str());
     }
 
-   private:
+  private:
     /// Skips white space, counting the newlines it passes into pending_lines_: line_ only moves
     /// when the next token starts, so that an error at the end of the file names the last line
     /// that has data.

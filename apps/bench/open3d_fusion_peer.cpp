@@ -16,6 +16,7 @@
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -385,7 +386,7 @@ nlohmann::json TimingStats(const std::vector<double>& ms, int warmup) {
             {"min", v.empty() ? 0.0 : v.front()},
             {"max", v.empty() ? 0.0 : v.back()},
             {"frames", v.size()},
-            {"warmup_dropped", drop}};
+            {"warmup_frames_dropped", drop}};
 }
 
 nlohmann::json EnvOrNull(const char* name) {
@@ -448,7 +449,7 @@ nlohmann::json RunPeer(const PeerArgs& args) {
     }
 
     std::vector<double> load_ms, prepare_ms, integrate_ms;
-    int considered = 0, skipped_no_pose = 0, without_color = 0;
+    int considered = 0, dropped_no_pose = 0, with_color = 0;
     vantage::DepthImage depth;
     cv::Mat3b rgb;
     for (std::size_t i = 0; i < seq.depth.size(); i += static_cast<std::size_t>(args.stride)) {
@@ -457,7 +458,7 @@ nlohmann::json RunPeer(const PeerArgs& args) {
         const auto t_load = Clock::now();
         const std::optional<vantage::DepthFrame> frame = seq.LoadDepthFrame(i);
         if (!frame) {
-            ++skipped_no_pose;
+            ++dropped_no_pose;
             continue;
         }
         PeerFrame peer;
@@ -478,8 +479,8 @@ nlohmann::json RunPeer(const PeerArgs& args) {
                     cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
                 }
                 peer.rgb = &rgb;
-            } else {
-                ++without_color;  // fused with black colour
+                ++with_color;
+            } else {  // no colour frame within --max-dt: fused with black
                 rgb.create(frame->K.height, frame->K.width);
                 rgb.setTo(cv::Vec3b(0, 0, 0));
                 peer.rgb = &rgb;
@@ -503,6 +504,7 @@ nlohmann::json RunPeer(const PeerArgs& args) {
     const double mesh_seconds = MillisecondsSince(t_mesh) / 1e3;
     const std::shared_ptr<o3d::geometry::TriangleMesh> mesh = volume->TakeMesh();
     const std::string mesh_path = (fs::path(args.out_dir) / "mesh.ply").string();
+    const std::string summary_path = (fs::path(args.out_dir) / "summary.json").string();
     if (!o3d::io::WriteTriangleMesh(mesh_path, *mesh, /*write_ascii=*/false, /*compressed=*/false,
                                     /*write_vertex_normals=*/mesh->HasVertexNormals(),
                                     /*write_vertex_colors=*/mesh->HasVertexColors(),
@@ -549,17 +551,16 @@ nlohmann::json RunPeer(const PeerArgs& args) {
     j["volume"] = volume->Facts();
     j["frames_considered"] = considered;
     j["frames_fused"] = integrate_ms.size();
-    j["frames_skipped_no_pose"] = skipped_no_pose;
-    j["frames_without_color"] = without_color;
+    j["frames_dropped_no_pose"] = dropped_no_pose;
+    j["frames_with_color"] = with_color;
     j["integrate_ms"] = TimingStats(integrate_ms, args.warmup_frames);
     j["integrate_ms_per_frame"] = integrate_ms;
     j["prepare_ms"] = TimingStats(prepare_ms, args.warmup_frames);
     j["load_ms"] = TimingStats(load_ms, args.warmup_frames);
     j["integrate_seconds_total"] = integrate_total_ms / 1e3;
     j["mesh_seconds"] = mesh_seconds;
-    j["vertices"] = mesh->vertices_.size();
-    j["triangles"] = mesh->triangles_.size();
-    j["mesh"] = "mesh.ply";
+    j["mesh"] = {{"vertices", mesh->vertices_.size()}, {"triangles", mesh->triangles_.size()}};
+    j["outputs"] = {{"mesh", mesh_path}, {"summary", summary_path}};
     j["peak_rss_bytes"] = PeakRssBytes();
     j["peak_rss_bytes_after_integrate"] = rss_after_integrate;
     j["rss_bytes_at_start"] = rss_at_start;
@@ -567,8 +568,7 @@ nlohmann::json RunPeer(const PeerArgs& args) {
     j["omp_num_threads"] = EnvOrNull("OMP_NUM_THREADS");
     j["omp_wait_policy"] = EnvOrNull("OMP_WAIT_POLICY");
     j["notes"] = notes;
-    vantage::WriteTextFileAtomic((fs::path(args.out_dir) / "summary.json").string(),
-                                 j.dump(2) + "\n");
+    vantage::WriteTextFileAtomic(summary_path, j.dump(2) + "\n");
     return j;
 }
 
@@ -647,7 +647,7 @@ int main(int argc, char** argv) {
         std::cout << j["engine"].get<std::string>() << ": " << j["frames_fused"] << " frames, "
                   << "integrate median " << t["median"].get<double>() << " ms, p90 "
                   << t["p90"].get<double>() << " ms, mesh " << j["mesh_seconds"].get<double>()
-                  << " s, " << j["vertices"] << " vertices, " << j["triangles"]
+                  << " s, " << j["mesh"]["vertices"] << " vertices, " << j["mesh"]["triangles"]
                   << " triangles, peak RSS " << j["peak_rss_bytes"].get<std::int64_t>() / 1048576
                   << " MiB, " << j["threads"] << " threads -> " << args.out_dir << "\n";
     } catch (const vantage::InvalidArgument& e) {

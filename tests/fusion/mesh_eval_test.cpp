@@ -8,6 +8,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -180,6 +181,35 @@ TEST(MeshDistanceQuery, MatchesBruteForce) {
     }
 }
 
+TEST(MeshDistanceQuery, LargeTreesBuildTheSameWithOneThread) {
+    // Above 16384 triangles subtrees are built in parallel; the tree must not notice.
+    std::mt19937 rng(13);
+    const TriangleMesh m = RandomSoup(&rng, 40000, 5.0, 0.05);
+    std::vector<Vector3d> points;
+    for (int i = 0; i < 2000; ++i) points.push_back(RandomPoint(&rng, 5.5));
+    std::vector<double> serial, parallel;
+    std::vector<std::uint32_t> serial_seeds, parallel_seeds;
+    {
+        tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+        const MeshDistanceQuery q(m);
+        for (const auto& p : points) {
+            std::uint32_t seed = MeshDistanceQuery::kNoSeed;
+            serial.push_back(q.Distance(p, 1.0, &seed));
+            serial_seeds.push_back(seed);
+        }
+    }
+    const MeshDistanceQuery q(m);
+    for (const auto& p : points) {
+        std::uint32_t seed = MeshDistanceQuery::kNoSeed;
+        parallel.push_back(q.Distance(p, 1.0, &seed));
+        parallel_seeds.push_back(seed);
+    }
+    EXPECT_EQ(serial, parallel);
+    EXPECT_EQ(serial_seeds, parallel_seeds);  // same triangle order: the same tree
+    for (int i = 0; i < 50; ++i)
+        EXPECT_NEAR(parallel[i], std::min(1.0, BruteForce(m, points[i])), 1e-12);
+}
+
 TEST(MeshDistanceQuery, EmptyMeshAndBadInput) {
     const MeshDistanceQuery empty{TriangleMesh{}};
     EXPECT_EQ(empty.Distance(Vector3d::Zero(), 0.25), 0.25);
@@ -292,6 +322,40 @@ TEST(EvaluateMesh, HalfCutMeshIsHalfComplete) {
     EXPECT_NEAR(cropped.gt_area_m2, 0.25, 1e-9);
     EXPECT_EQ(cropped.completeness, 1.0);
     EXPECT_EQ(cropped.precision, 1.0);
+}
+
+/// Appends mesh b to mesh a (same origin).
+void Append(TriangleMesh* a, const TriangleMesh& b) {
+    const int offset = static_cast<int>(a->vertices.size());
+    for (const auto& v : b.vertices)
+        a->vertices.push_back((b.origin_m - a->origin_m).cast<float>() + v);
+    for (const auto& f : b.triangles) a->triangles.push_back(f + Eigen::Vector3i::Constant(offset));
+}
+
+TEST(EvaluateMesh, CompletenessIsAreaWeightedNotSampleWeighted) {
+    // GT: 1 m^2 of tiny triangles 1 mm above the mesh plane and 3 m^2 in two big triangles 5 mm
+    // above it. With a 5 cm pitch the tiny triangles get one sample each (20000 samples) and the
+    // big ones 32^2 each (2048): a count-weighted median would say 1 mm, the area says 5 mm.
+    const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+    TriangleMesh gt = Plane(100, 1.0, I, Vector3d(0, 0, 0.001));
+    TriangleMesh big;
+    big.origin_m = Vector3d(0, 1, 0.005);
+    big.vertices = {{0, 0, 0}, {1, 0, 0}, {1, 3, 0}, {0, 3, 0}};
+    big.triangles = {{0, 1, 2}, {0, 2, 3}};
+    Append(&gt, big);
+    TriangleMesh mesh = Plane(1, 1.0);
+    Append(&mesh, Plane(1, 1.0, I, Vector3d(0, 1, 0)));
+    Append(&mesh, Plane(1, 1.0, I, Vector3d(0, 2, 0)));
+    Append(&mesh, Plane(1, 1.0, I, Vector3d(0, 3, 0)));
+    MeshEvalOptions o;
+    o.sample_spacing_m = 0.05;
+    const MeshEvalResult r = EvaluateMesh(mesh, gt, o);
+    EXPECT_EQ(r.gt_samples, 20000u + 2u * 32u * 32u);
+    EXPECT_NEAR(r.gt_area_m2, 4.0, 1e-9);
+    EXPECT_NEAR(r.completeness_median_m, 0.005, 1e-6);
+    EXPECT_NEAR(r.completeness_mean_m, (1 * 0.001 + 3 * 0.005) / 4.0, 1e-6);
+    o.threshold_m = 0.003;
+    EXPECT_NEAR(EvaluateMesh(mesh, gt, o).completeness, 0.25, 1e-9);
 }
 
 TEST(EvaluateMesh, DistancesBeyondTheRadiusAreClampedAndCounted) {

@@ -1,14 +1,14 @@
 // WritePly / ReadPly: round trips (exact near the origin, float-quantised far from it), ASCII
 // and binary variants seen in the wild, every error path with its file and line, and the real
 // Replica GT mesh and the synthetic scene's GT mesh.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <string>
+
+#include <gtest/gtest.h>
 
 #include "datasets/synthetic.h"
 #include "fusion/mesh.h"
@@ -332,7 +332,10 @@ TEST(PlyIo, TruncatedBinaryAtEveryByte) {
     EXPECT_EQ(ReadPly(dir.file("ok.ply")).triangles.size(), 1u);
     const std::size_t header = std::strlen(kTriangleHeader);
     for (std::size_t n = header; n < full.size(); ++n) {
-        const std::string p = dir.file("t" + std::to_string(n) + ".ply");
+        // Built by appending: GCC 12 warns falsely (-Wrestrict) on "t" + std::string in C++20.
+        std::string name = std::to_string(n);
+        name += ".ply";
+        const std::string p = dir.file(name);
         WriteFile(p, full.substr(0, n));
         try {
             ReadPly(p);
