@@ -1,8 +1,14 @@
 # The CLI: command functions in a small static library that tests link, and the binary.
-add_library(vantage_cli STATIC info_command.cpp synth_command.cpp reconstruct_command.cpp eval_command.cpp)
+add_library(vantage_cli STATIC
+  cli.cpp
+  info_command.cpp
+  synth_command.cpp
+  reconstruct_command.cpp
+  eval_command.cpp
+)
 target_include_directories(vantage_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(vantage_cli PRIVATE ${VANTAGE_WARNING_FLAGS})
-target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion nlohmann_json::nlohmann_json)
+target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion nlohmann_json::nlohmann_json CLI11::CLI11)
 
 add_executable(vantage main.cpp)
 target_compile_options(vantage PRIVATE ${VANTAGE_WARNING_FLAGS})

@@ -1,9 +1,12 @@
+#include <iostream>
+#include <memory>
 #include <chrono>
 #include <cmath>
 #include <iomanip>
 #include <sstream>
 
 #include "apps/commands.h"
+#include "apps/cli.h"
 #include "datasets/image_io.h"
 #include "fusion/mesh.h"
 
@@ -98,6 +101,31 @@ std::string FormatEvalMesh(const nlohmann::json& eval) {
            << " m; their distances count as that (the means are lower bounds)\n";
     }
     return os.str();
+}
+
+void RegisterEvalCommands(CLI::App& eval, CommandSet& set) {
+    auto args = std::make_shared<EvalMeshArgs>();
+    auto* cmd = eval.add_subcommand(
+            "mesh", "Mesh accuracy (vertex to GT surface) and completeness (GT to mesh)");
+    cmd->add_option("MESH", args->mesh_path, "Reconstructed mesh (PLY)")->required();
+    cmd->add_option("GT", args->gt_path, "Ground-truth mesh (PLY, same world frame)")->required();
+    cmd->add_option("--threshold", args->options.threshold_m,
+                    "Inlier distance for precision and completeness, metres")
+            ->capture_default_str();
+    cmd->add_option("--spacing", args->options.sample_spacing_m,
+                    "GT surface sample spacing, metres")
+            ->capture_default_str();
+    cmd->add_option("--max-distance", args->options.max_distance_m, "Search radius, metres")
+            ->capture_default_str();
+    cmd->add_flag("--crop", args->options.crop_to_mesh,
+                  "Only GT samples inside the mesh's bounding box (+ --crop-margin)");
+    cmd->add_option("--crop-margin", args->options.crop_margin_m, "Crop box dilation, metres")
+            ->capture_default_str();
+    cmd->add_option("--json", args->json_out, "Also write the result as JSON to this file");
+    set.Add(cmd, [args] {
+        std::cout << FormatEvalMesh(RunEvalMesh(*args));
+        return 0;
+    });
 }
 
 }  // namespace vantage::apps

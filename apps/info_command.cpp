@@ -1,8 +1,12 @@
+#include <iostream>
+#include <memory>
 #include <cmath>
 #include <iomanip>
 #include <sstream>
 
 #include "apps/commands.h"
+#include "datasets/image_io.h"
+#include "apps/cli.h"
 #include "datasets/sequence_stats.h"
 
 namespace vantage::apps {
@@ -165,6 +169,27 @@ std::string FormatInfo(const nlohmann::json& j) {
     }
     for (const auto& n : j["notes"]) os << "note        " << n.get<std::string>() << "\n";
     return os.str();
+}
+
+void RegisterInfoCommand(CLI::App& app, CommandSet& set) {
+    auto args = std::make_shared<InfoArgs>();
+    auto format = std::make_shared<std::string>("auto");
+    auto* cmd = app.add_subcommand("info", "Describe a dataset: format, counts, calibration, "
+                                           "depth, synchronization, poses");
+    cmd->add_option("DATASET", args->dataset, "Dataset folder")->required();
+    AddReaderOptions(cmd, &args->reader, format.get());
+    cmd->add_option("--max-dt", args->max_dt_s, "Association window, seconds")
+            ->capture_default_str();
+    cmd->add_option("--sample-frames", args->sample_frames, "Depth frames read for the statistics")
+            ->capture_default_str();
+    cmd->add_option("--json", args->json_out, "Also write the facts as JSON to this file");
+    set.Add(cmd, [args, format] {
+        ApplyReaderFormat(*format, &args->reader);
+        const auto j = RunInfo(*args);
+        std::cout << FormatInfo(j);
+        if (!args->json_out.empty()) WriteTextFileAtomic(args->json_out, j.dump(2) + "\n");
+        return 0;
+    });
 }
 
 }  // namespace vantage::apps

@@ -1,9 +1,12 @@
 #include "apps/reconstruct_command.h"
+#include "apps/cli.h"
 
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <iostream>
+#include <memory>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -171,6 +174,57 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     j["outputs"] = {{"mesh", mesh_path}, {"tsdf", vdb_path}};
     WriteTextFileAtomic(summary_path, j.dump(2) + "\n");
     return j;
+}
+
+void RegisterReconstructCommand(CLI::App& app, CommandSet& set) {
+    auto args = std::make_shared<ReconstructArgs>();
+    auto format = std::make_shared<std::string>("auto");
+    auto weighting = std::make_shared<std::string>("constant");
+    auto no_color = std::make_shared<bool>(false);
+    ReconstructArgs& rec = *args;
+    auto* cmd = app.add_subcommand("reconstruct", "Fuse depth frames into a TSDF and mesh it");
+    cmd->add_option("DATASET", rec.dataset, "Dataset folder")->required();
+    cmd->add_option("--out", rec.out_dir, "Output folder (mesh.ply, tsdf.vdb, summary.json)")
+            ->required();
+    AddReaderOptions(cmd, &rec.reader, format.get());
+    AddFusionOptions(cmd, &rec.fusion, weighting.get());
+    cmd->add_flag("--no-color", *no_color, "Do not fuse colour");
+    cmd->add_option("--max-frames", rec.max_frames, "Depth frames to fuse (0 = all)")
+            ->capture_default_str();
+    cmd->add_option("--stride", rec.stride, "Fuse every K-th depth frame")->capture_default_str();
+    cmd->add_option("--progress-every", rec.progress_every,
+                    "Without a terminal: one progress line per N frames")
+            ->capture_default_str();
+    cmd->add_flag("--overwrite", rec.overwrite, "Replace existing outputs");
+    cmd->add_flag("--quiet", rec.quiet, "No progress output");
+    set.Add(cmd, [args, format, weighting, no_color] {
+        ApplyReaderFormat(*format, &args->reader);
+        args->fusion.weighting = ParseWeighting(*weighting);
+        args->fusion.integrate_color = !*no_color;
+        const auto j = RunReconstruct(*args);
+        std::cout << "fused " << j["frames_fused"] << " frames into " << j["leaves"] << " leaves ("
+                  << j["active_voxels"] << " voxels, " << j["grid_bytes"].get<double>() / 1e6
+                  << " MB); integrate median " << j["integrate_ms"]["median"].get<double>()
+                  << " ms, p90 " << j["integrate_ms"]["p90"].get<double>() << " ms; mesh "
+                  << j["mesh"]["triangles"] << " triangles in "
+                  << j["mesh_seconds"].get<double>() << " s -> " << args->out_dir << "\n";
+        return 0;
+    });
+}
+
+void AddFusionOptions(CLI::App* cmd, FusionOptions* f, std::string* weighting) {
+    cmd->add_option("--voxel-size", f->voxel_size_m, "Voxel size, metres")->capture_default_str();
+    cmd->add_option("--trunc-voxels", f->trunc_voxels, "Truncation, voxels")->capture_default_str();
+    cmd->add_flag("--carve", f->carve, "Space carving: clear existing free space");
+    cmd->add_option("--depth-min", f->depth_min_m, "Nearest depth used, metres")
+            ->capture_default_str();
+    cmd->add_option("--depth-max", f->depth_max_m, "Farthest depth used, metres")
+            ->capture_default_str();
+    cmd->add_option("--weighting", *weighting, "constant|linear (fall-off behind surface)")
+            ->capture_default_str();
+    cmd->add_option("--max-weight", f->max_weight, "Weight cap (0 = none)")->capture_default_str();
+    cmd->add_option("--min-weight", f->min_weight, "Voxels with weight <= this are not meshed")
+            ->capture_default_str();
 }
 
 }  // namespace vantage::apps

@@ -1,0 +1,68 @@
+#include "apps/cli.h"
+
+#include <sstream>
+
+namespace vantage::apps {
+
+int CommandSet::RunSelected() const {
+    // The deepest selected subcommand wins ("bench fusion" over "bench").
+    const std::pair<CLI::App*, Action>* chosen = nullptr;
+    int chosen_depth = -1;
+    for (const auto& entry : actions_) {
+        if (!entry.first->parsed()) continue;
+        int depth = 0;
+        for (const CLI::App* p = entry.first->get_parent(); p != nullptr; p = p->get_parent()) {
+            ++depth;
+        }
+        if (depth > chosen_depth) {
+            chosen = &entry;
+            chosen_depth = depth;
+        }
+    }
+    return chosen == nullptr ? -1 : chosen->second();
+}
+
+void AddReaderOptions(CLI::App* cmd, ReaderOptions* r, std::string* format) {
+    cmd->add_option("--format", *format,
+                    "Dataset format: auto|tum|frames|redwood|replica|middlebury (aliases: icl, "
+                    "7scenes, 3dmatch, open3d, nice-slam)")
+        ->capture_default_str();
+    cmd->add_option("--intrinsics", r->intrinsics_file,
+                    "Intrinsics file overriding the folder's (Open3D .json or 3x3 text)")
+        ->check(CLI::ExistingFile);
+    cmd->add_option("--camera", r->tum_camera, "TUM intrinsics preset: auto|fr1|fr2|fr3|ros|icl")
+        ->capture_default_str();
+    cmd->add_option("--depth-scale", r->depth_scale,
+                    "Stored depth units per metre (0 = the format's own: TUM 5000, mm 1000)")
+        ->capture_default_str();
+    cmd->add_option("--period", r->period_s,
+                    "Nominal frame period in seconds for folders without timestamps")
+        ->capture_default_str();
+    cmd->add_option("--max-pose-gap", r->max_pose_gap_s,
+                    "Largest trajectory gap (s) a pose may be interpolated across (0 = any)")
+        ->capture_default_str();
+    cmd->add_option("--disparity-scale", r->disparity_scale,
+                    "Middlebury: stored value per pixel of disparity (2003 quarter: 4, "
+                    "2005/2006 third: 3)")
+        ->capture_default_str();
+    cmd->add_option("--focal", r->focal_px, "Middlebury: focal length in pixels (0 = width)")
+        ->capture_default_str();
+    cmd->add_option("--baseline", r->baseline_m, "Middlebury: baseline of the GT pair, metres")
+        ->capture_default_str();
+}
+
+void ApplyReaderFormat(const std::string& format, ReaderOptions* reader) {
+    reader->format = ParseDatasetFormat(format);
+}
+
+std::pair<int, int> ParseImageSize(const std::string& text, const std::string& flag) {
+    int w = 0, h = 0;
+    char x = 0;
+    std::istringstream is(text);
+    VANTAGE_CHECK_ARG(
+        (is >> w >> x >> h) && x == 'x' && is.eof() && w > 0 && h > 0,
+        flag << " must be WxH with positive sizes, e.g. 640x480, not '" << text << "'");
+    return {w, h};
+}
+
+}  // namespace vantage::apps
