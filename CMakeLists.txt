@@ -37,6 +37,7 @@ find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(datasets)
 add_subdirectory(fusion)
+add_subdirectory(raycast)
 add_subdirectory(apps)
 
 if(VANTAGE_BUILD_TESTS)

@@ -35,3 +35,9 @@ vantage_add_test(NAME apps_realdata_test
   SRCS apps/reconstruct_realdata_test.cpp
   LIBS vantage_cli
   LABELS realdata)
+
+vantage_add_test(NAME raycast_test
+  SRCS
+    raycast/tsdf_raycaster_test.cpp
+    raycast/mesh_renderer_test.cpp
+  LIBS vantage::raycast vantage::fusion vantage::datasets TBB::tbb)

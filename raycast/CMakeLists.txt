@@ -1,0 +1,11 @@
+# OSMesa: Mesa's off-screen software GL (libOSMesa also exports the GL entry points).
+find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+
+vantage_add_library(NAME raycast
+  SRCS
+    tsdf_raycaster.cpp
+    mesh_renderer.cpp
+  PUBLIC_LIBS vantage::fusion
+  PRIVATE_LIBS TBB::tbb ${OSMESA_LIBRARY} opencv_imgproc)
+target_include_directories(vantage_raycast PRIVATE ${OSMESA_INCLUDE_DIR})

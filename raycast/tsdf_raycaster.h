@@ -1,0 +1,73 @@
+#pragma once
+/// @file
+/// Raycasting a TsdfVolume into a pinhole camera: z-depth of the first + to - zero crossing per
+/// pixel, with optional normals and fused colour. Empty space is skipped with the tree: only the
+/// leaves inside the camera's frustum are visited (internal nodes outside it are culled whole),
+/// their projections bound each 8x8 pixel tile's depth range, and inside that range a ray jumps
+/// over missing leaves at leaf size and steps by the stored distance inside allocated ones.
+
+#include <cstddef>
+#include <vector>
+
+#include "datasets/types.h"
+#include "fusion/tsdf_volume.h"
+
+namespace vantage {
+
+/// Options of a raycast (units in the names).
+struct RaycastOptions {
+    /// Voxels with weight <= this count as unobserved; < 0 takes the volume's
+    /// FusionOptions::min_weight (the same surface the mesher extracts).
+    float min_weight = -1.f;
+    float near_m = 0.05f;  // rays start at this z-depth, m, > 0
+    float far_m = 0.f;     // rays end at this z-depth, m; 0 = no limit but the map's extent
+    bool normals = false;  // also compute unit normals (camera frame, facing the camera)
+    bool color = false;    // also sample the colour grid (the volume must have one)
+
+    /// @throws vantage::InvalidArgument naming the field and its value.
+    void Validate() const;
+};
+
+/// What a raycast gives. Images have the camera's size.
+struct RaycastImage {
+    DepthImage depth;                   // z-depth, m, 0 = no surface (miss)
+    cv::Mat_<cv::Vec3f> normal_in_cam;  // unit normals, (0,0,0) at misses; empty unless asked
+    ColorImage color;                   // BGR8 fused colour, black at misses; empty unless asked
+    std::size_t hits = 0;               // pixels with a surface
+    std::size_t leaves_in_frustum = 0;  // leaves whose bounds were projected
+    double seconds = 0;                 // wall time
+};
+
+/// Raycaster of one volume. Holds per-call scratch buffers, so reusing one object across frames
+/// allocates nothing after the first; not thread-safe on one object (Render itself is parallel).
+/// Deterministic: every pixel is computed on its own, so the result does not depend on the
+/// thread count.
+class TsdfRaycaster {
+   public:
+    /// Keeps a reference: the volume must outlive the raycaster and must not be integrated into
+    /// while Render runs.
+    explicit TsdfRaycaster(const TsdfVolume& volume) : volume_(&volume) {}
+
+    /// Renders the volume into camera K at world_from_cam (the camera's world pose; the volume's
+    /// origin is subtracted in double precision).
+    /// @throws vantage::InvalidArgument if K, the pose or the options are invalid, or colour is
+    ///         asked of a volume without a colour grid.
+    RaycastImage Render(const PinholeIntrinsics& K,
+                        const Pose& world_from_cam,
+                        const RaycastOptions& options = {});
+
+   private:
+    const TsdfVolume* volume_;
+    std::vector<float> tile_near_, tile_far_;  // per-tile depth bounds of the frustum's leaves
+};
+
+/// Convenience: one raycast without keeping the raycaster.
+inline RaycastImage Raycast(const TsdfVolume& volume,
+                            const PinholeIntrinsics& K,
+                            const Pose& world_from_cam,
+                            const RaycastOptions& options = {}) {
+    TsdfRaycaster caster(volume);
+    return caster.Render(K, world_from_cam, options);
+}
+
+}  // namespace vantage

@@ -1,0 +1,313 @@
+#include "raycast/tsdf_raycaster.h"
+
+#include <gtest/gtest.h>
+#include <openvdb/tools/RayIntersector.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "tests/support/analytic_scenes.h"
+
+namespace vantage {
+namespace {
+
+using testing::AnalyticScene;
+using testing::LookAt;
+
+constexpr double kVoxel = 0.01;
+
+FusionOptions Options(bool color = false) {
+    FusionOptions o;
+    o.voxel_size_m = kVoxel;
+    o.trunc_voxels = 4;
+    o.integrate_color = color;
+    return o;
+}
+
+DepthFrame Frame(const AnalyticScene& scene, const PinholeIntrinsics& K, const Pose& pose) {
+    DepthFrame f;
+    f.K = K;
+    f.world_from_cam = pose;
+    f.depth = scene.Render(K, pose);
+    return f;
+}
+
+AnalyticScene SphereOnWall() {
+    AnalyticScene s;
+    s.spheres.push_back({Eigen::Vector3d(0.05, -0.02, 1.3), 0.3});
+    s.planes.push_back({Eigen::Vector3d(0, 0, -1), -2.0});  // wall z = 2 facing the cameras
+    return s;
+}
+
+/// Fuses the scene from a fan of poses in front of it.
+TsdfVolume Fuse(const AnalyticScene& scene,
+                const PinholeIntrinsics& K,
+                bool color = false,
+                const Eigen::Vector3d& offset = Eigen::Vector3d::Zero()) {
+    TsdfVolume v(Options(color));
+    for (int i = 0; i < 7; ++i) {
+        const Eigen::Vector3d eye(-0.3 + 0.1 * i, 0.05 * std::sin(i), -0.2 + 0.03 * i);
+        DepthFrame f = Frame(scene, K, LookAt(eye, Eigen::Vector3d(0, 0, 1.5)));
+        f.world_from_cam.translation() += offset;
+        ColorFrame c;
+        if (color) {
+            c.K = K;
+            c.world_from_cam = f.world_from_cam;
+            c.image = ColorImage(K.height, K.width, cv::Vec3b(30, 120, 210));
+        }
+        v.Integrate(f, color ? &c : nullptr);
+    }
+    return v;
+}
+
+struct Errors {
+    double median = 0, p99 = 0;
+    std::size_t both = 0, only_truth = 0, only_cast = 0;
+};
+
+/// True depth within 2 px of a depth jump (> 5 cm): at silhouettes a projective TSDF is not the
+/// true distance, so these pixels measure fusion, not the raycaster.
+bool NearSilhouette(const DepthImage& truth, int v, int u) {
+    const float d = truth(v, u);
+    for (int dv = -2; dv <= 2; ++dv) {
+        for (int du = -2; du <= 2; ++du) {
+            const int y = v + dv, x = u + du;
+            if (y < 0 || x < 0 || y >= truth.rows || x >= truth.cols) continue;
+            if (std::abs(truth(y, x) - d) > 0.05f) return true;
+        }
+    }
+    return false;
+}
+
+/// Errors of cast against truth; `skip_silhouettes` leaves pixels near depth jumps out of the
+/// error quantiles (not out of the coverage counts).
+Errors Compare(const DepthImage& cast, const DepthImage& truth, bool skip_silhouettes = false) {
+    std::vector<double> e;
+    Errors r;
+    for (int v = 0; v < truth.rows; ++v) {
+        for (int u = 0; u < truth.cols; ++u) {
+            const bool a = cast(v, u) > 0, b = truth(v, u) > 0;
+            if (a && b && !(skip_silhouettes && NearSilhouette(truth, v, u))) {
+                e.push_back(std::abs(cast(v, u) - truth(v, u)));
+            }
+            r.both += a && b;
+            r.only_truth += b && !a;
+            r.only_cast += a && !b;
+        }
+    }
+    if (e.empty()) return r;
+    std::sort(e.begin(), e.end());
+    r.median = e[e.size() / 2];
+    r.p99 = e[std::min(e.size() - 1, static_cast<std::size_t>(0.99 * e.size()))];
+    return r;
+}
+
+TEST(TsdfRaycaster, ExactPlanesAndSpheresWithinATenthOfAVoxel) {
+    const AnalyticScene scene = SphereOnWall();
+    const auto K = testing::SmallCamera(320, 240);
+    const TsdfVolume volume = Fuse(scene, K);
+    // A pose none of the fused frames had.
+    const Pose pose = LookAt(Eigen::Vector3d(0.12, -0.04, 0.05), Eigen::Vector3d(0, 0, 1.5));
+    const RaycastImage r = Raycast(volume, K, pose);
+    const Errors e = Compare(r.depth, scene.Render(K, pose), /*skip_silhouettes=*/true);
+    EXPECT_GT(e.both, 0.9 * K.width * K.height);
+    EXPECT_LE(e.median, 0.1 * kVoxel);
+    EXPECT_LE(e.p99, 0.5 * kVoxel) << "median " << e.median;
+    EXPECT_EQ(r.hits, e.both + e.only_cast);
+    EXPECT_LT(e.only_truth + e.only_cast, 0.01 * K.width * K.height);
+}
+
+TEST(TsdfRaycaster, OtherResolutionThanTheFusionCamera) {
+    const AnalyticScene scene = SphereOnWall();
+    const TsdfVolume volume = Fuse(scene, testing::SmallCamera(160, 120));
+    const PinholeIntrinsics K = testing::SmallCamera(160, 120).Scaled(2.5);
+    const Pose pose = LookAt(Eigen::Vector3d(-0.05, 0.03, 0.0), Eigen::Vector3d(0, 0, 1.5));
+    const RaycastImage r = Raycast(volume, K, pose);
+    ASSERT_EQ(r.depth.cols, K.width);
+    const Errors e = Compare(r.depth, scene.Render(K, pose));
+    EXPECT_GT(e.both, 0.9 * K.width * K.height);
+    EXPECT_LE(e.median, 0.1 * kVoxel);
+}
+
+TEST(TsdfRaycaster, MissesGiveZeroAndEmptyVolumeGivesNothing) {
+    const auto K = testing::SmallCamera(160, 120);
+    const TsdfVolume volume = Fuse(SphereOnWall(), K);
+    // Looking away from everything that was fused.
+    const RaycastImage away =
+        Raycast(volume, K, LookAt(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, -1)));
+    EXPECT_EQ(away.hits, 0u);
+    EXPECT_EQ(away.leaves_in_frustum, 0u);
+    EXPECT_EQ(cv::countNonZero(away.depth), 0);
+
+    const TsdfVolume empty(Options());
+    const RaycastImage none = Raycast(empty, K, Pose::Identity());
+    EXPECT_EQ(none.hits, 0u);
+    EXPECT_EQ(cv::countNonZero(none.depth), 0);
+}
+
+TEST(TsdfRaycaster, FrustumLimitsTheLeavesVisited) {
+    const auto K = testing::SmallCamera(160, 120);
+    const TsdfVolume volume = Fuse(SphereOnWall(), K);
+    // A narrow camera close to the sphere sees a small part of the map.
+    PinholeIntrinsics narrow = K;
+    narrow.fx = narrow.fy = 4 * K.fx;
+    const RaycastImage r = Raycast(
+        volume, narrow, LookAt(Eigen::Vector3d(0, 0, 0.5), Eigen::Vector3d(0.05, -0.02, 1.3)));
+    EXPECT_GT(r.hits, 0u);
+    EXPECT_LT(r.leaves_in_frustum, volume.Stats().leaves / 4);
+}
+
+TEST(TsdfRaycaster, CameraInsideASurfaceSeesWhatLiesBeyondIt) {
+    const AnalyticScene scene = SphereOnWall();
+    const auto K = testing::SmallCamera(160, 120);
+    const TsdfVolume volume = Fuse(scene, K);
+    // Inside the sphere, looking at the wall: the sphere's inner side (- to +) is no surface.
+    const Pose inside =
+        LookAt(Eigen::Vector3d(0.05, -0.02, 1.3), Eigen::Vector3d(0.05, -0.02, 2.0));
+    const RaycastImage r = Raycast(volume, K, inside);
+    AnalyticScene wall_only;
+    wall_only.planes = scene.planes;
+    const DepthImage truth = wall_only.Render(K, inside);
+    std::size_t garbage = 0, wall = 0, total = 0;
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 0; u < K.width; ++u) {
+            const float d = r.depth(v, u);
+            ASSERT_TRUE(std::isfinite(d));
+            if (d == 0.f) continue;
+            ++total;
+            if (std::abs(d - truth(v, u)) < 0.02) {
+                ++wall;
+            } else {
+                ++garbage;
+            }
+        }
+    }
+    // The wall behind the sphere was seen only around it; what is found must be the wall.
+    EXPECT_GT(wall, 0u);
+    EXPECT_LE(garbage, total / 100);
+}
+
+TEST(TsdfRaycaster, OneAndTwoThreadsAreIdentical) {
+    const auto K = testing::SmallCamera(200, 150);
+    const TsdfVolume volume = Fuse(SphereOnWall(), K, /*color=*/true);
+    const Pose pose = LookAt(Eigen::Vector3d(0.1, 0.0, 0.0), Eigen::Vector3d(0, 0, 1.5));
+    RaycastOptions o;
+    o.normals = true;
+    o.color = true;
+    auto run = [&](int threads) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        return Raycast(volume, K, pose, o);
+    };
+    const RaycastImage a = run(1), b = run(2);
+    EXPECT_EQ(cv::norm(a.depth, b.depth, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(a.normal_in_cam, b.normal_in_cam, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(a.color, b.color, cv::NORM_INF), 0.0);
+}
+
+TEST(TsdfRaycaster, NormalsAndColourOfAFusedWall) {
+    AnalyticScene wall;
+    wall.planes.push_back({Eigen::Vector3d(0, 0, -1), -2.0});
+    const auto K = testing::SmallCamera(160, 120);
+    const TsdfVolume volume = Fuse(wall, K, /*color=*/true);
+    const Pose pose = LookAt(Eigen::Vector3d(0.2, 0.1, 0.3), Eigen::Vector3d(0, 0, 2));
+    RaycastOptions o;
+    o.normals = true;
+    o.color = true;
+    const RaycastImage r = Raycast(volume, K, pose, o);
+    ASSERT_GT(r.hits, 0.9 * K.width * K.height);
+    const Eigen::Vector3f n_expected =
+        (pose.linear().transpose() * Eigen::Vector3d(0, 0, -1)).cast<float>();
+    std::size_t good_normals = 0, good_colour = 0;
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 0; u < K.width; ++u) {
+            if (r.depth(v, u) == 0.f) continue;
+            const cv::Vec3f n = r.normal_in_cam(v, u);
+            good_normals +=
+                Eigen::Vector3f(n[0], n[1], n[2]).dot(n_expected) > std::cos(2.0 * M_PI / 180);
+            good_colour += r.color(v, u) == cv::Vec3b(30, 120, 210);
+        }
+    }
+    EXPECT_GE(good_normals, 0.99 * r.hits);
+    EXPECT_GE(good_colour, 0.99 * r.hits);
+}
+
+TEST(TsdfRaycaster, MinWeightIsHonoured) {
+    AnalyticScene wall;
+    wall.planes.push_back({Eigen::Vector3d(0, 0, -1), -2.0});
+    const auto K = testing::SmallCamera(160, 120);
+    TsdfVolume v(Options());
+    v.Integrate(Frame(wall, K, Pose::Identity()));  // every voxel has weight 1
+    RaycastOptions o;
+    EXPECT_GT(Raycast(v, K, Pose::Identity(), o).hits, 0.9 * K.width * K.height);
+    o.min_weight = 1.5f;
+    EXPECT_EQ(Raycast(v, K, Pose::Identity(), o).hits, 0u);
+}
+
+TEST(TsdfRaycaster, FarFromTheOriginGivesTheSameDepth) {
+    const AnalyticScene scene = SphereOnWall();
+    const auto K = testing::SmallCamera(160, 120);
+    const Eigen::Vector3d far(1e4, -3e3, 5e3);
+    const TsdfVolume here = Fuse(scene, K);
+    const TsdfVolume there = Fuse(scene, K, false, far);
+    Pose pose = LookAt(Eigen::Vector3d(0.1, 0, 0), Eigen::Vector3d(0, 0, 1.5));
+    const RaycastImage a = Raycast(here, K, pose);
+    pose.translation() += far;
+    const RaycastImage b = Raycast(there, K, pose);
+    const Errors e = Compare(a.depth, b.depth);
+    EXPECT_GT(e.both, 0.9 * K.width * K.height);
+    EXPECT_LE(e.p99, 1e-3);
+}
+
+TEST(TsdfRaycaster, AgreesWithOpenVdbsIntersectorOnTheGrid) {
+    // The grid's transform places voxel ijk at ijk * voxel (+ origin): OpenVDB's own level-set
+    // intersector on the saved grid must find the same surface (no half-voxel shift).
+    const AnalyticScene scene = SphereOnWall();
+    const auto K = testing::SmallCamera(80, 60);
+    const TsdfVolume volume = Fuse(scene, K);
+    const Pose pose = LookAt(Eigen::Vector3d(0.0, 0.02, 0.1), Eigen::Vector3d(0, 0, 1.5));
+    const RaycastImage r = Raycast(volume, K, pose);
+    openvdb::tools::LevelSetRayIntersector<openvdb::FloatGrid> lsri(volume.tsdf());
+    std::vector<double> e;
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 0; u < K.width; ++u) {
+            if (r.depth(v, u) == 0.f) continue;
+            const Eigen::Vector3d dir_cam((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.0);
+            const Eigen::Vector3d o = pose.translation();
+            const Eigen::Vector3d d = pose.linear() * dir_cam;
+            openvdb::math::Ray<double> ray(openvdb::Vec3d(o.x(), o.y(), o.z()),
+                                           openvdb::Vec3d(d.x(), d.y(), d.z()).unit());
+            openvdb::Vec3d hit;
+            if (!lsri.intersectsWS(ray, hit)) continue;
+            const double z = (pose.inverse() * Eigen::Vector3d(hit.x(), hit.y(), hit.z())).z();
+            e.push_back(std::abs(z - r.depth(v, u)));
+        }
+    }
+    ASSERT_GT(e.size(), 0.8 * K.width * K.height);
+    std::sort(e.begin(), e.end());
+    EXPECT_LE(e[e.size() / 2], 0.25 * kVoxel);
+}
+
+TEST(TsdfRaycaster, BadInputIsRejected) {
+    const auto K = testing::SmallCamera(40, 30);
+    const TsdfVolume volume(Options());
+    RaycastOptions o;
+    o.near_m = 0;
+    EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
+    o = {};
+    o.far_m = 0.01f;
+    EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
+    o = {};
+    o.color = true;  // the volume has no colour grid
+    EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
+    PinholeIntrinsics bad = K;
+    bad.fx = -1;
+    EXPECT_THROW(Raycast(volume, bad, Pose::Identity()), InvalidArgument);
+    Pose not_rigid = Pose::Identity();
+    not_rigid.linear() *= 2.0;
+    EXPECT_THROW(Raycast(volume, K, not_rigid), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace vantage
