@@ -5,10 +5,11 @@ add_library(vantage_cli STATIC
   synth_command.cpp
   reconstruct_command.cpp
   eval_command.cpp
+  depth_command.cpp
 )
 target_include_directories(vantage_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(vantage_cli PRIVATE ${VANTAGE_WARNING_FLAGS})
-target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion vantage::raycast nlohmann_json::nlohmann_json CLI11::CLI11)
 
 add_executable(vantage main.cpp)
 target_compile_options(vantage PRIVATE ${VANTAGE_WARNING_FLAGS})

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
     va::RegisterSynthCommand(app, commands);
     va::RegisterInfoCommand(app, commands);
     va::RegisterReconstructCommand(app, commands);
+    va::RegisterDepthCommand(app, commands);
     auto* eval = app.add_subcommand("eval", "Evaluate outputs against ground truth");
     eval->require_subcommand(1);
     va::RegisterEvalCommands(*eval, commands);

@@ -20,6 +20,7 @@ vantage_add_library(NAME datasets
     replica_reader.cpp
     middlebury_reader.cpp
     internal/parse.cpp
+    resample.cpp
     synthetic.cpp
     synthetic_writer.cpp
   PUBLIC_LIBS vantage::core

@@ -6,6 +6,7 @@ vantage_add_library(NAME raycast
   SRCS
     tsdf_raycaster.cpp
     mesh_renderer.cpp
-  PUBLIC_LIBS vantage::fusion
+    depth_protocols.cpp
+  PUBLIC_LIBS vantage::fusion vantage::datasets
   PRIVATE_LIBS TBB::tbb ${OSMESA_LIBRARY} opencv_imgproc)
 target_include_directories(vantage_raycast PRIVATE ${OSMESA_INCLUDE_DIR})

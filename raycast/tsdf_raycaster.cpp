@@ -18,8 +18,14 @@ using openvdb::Coord;
 using FloatTree = openvdb::FloatGrid::TreeType;
 using FloatLeaf = FloatTree::LeafNodeType;
 using ColorTree = openvdb::Vec3SGrid::TreeType;
-constexpr int kTile = 8;  // pixels per range-map tile edge
+constexpr int kTile = 8;    // pixels per range-map tile edge
+constexpr int kCoarse = 4;  // coarse-pass pixel spacing (divides kTile)
+// Coarse neighbours whose hits differ by at most this many voxels (times the depth in metres,
+// beyond 1 m) are taken to see one surface.
+constexpr float kCoarseSpreadVoxels = 3.f;
 constexpr float kInf = std::numeric_limits<float>::infinity();
+// Least interpolation weight of observed corners for a trilinear sample to count.
+constexpr float kMinCellWeight = 0.75f;
 
 /// floor() to int without a libm call.
 inline int FloorInt(float x) {
@@ -84,6 +90,32 @@ Frustum MakeFrustum(const Camera& cam, float near_m, float far_m) {
     return f;
 }
 
+/// Index box of a leaf's active (observed) voxels, from its mask words: offset (x << 6) |
+/// (y << 3) | z puts x in the word, y in the byte and z in the bit. Requires a non-empty leaf.
+openvdb::CoordBBox ActiveBox(const FloatLeaf& leaf) {
+    const auto& mask = leaf.getValueMask();
+    int x0 = 8, x1 = -1, y0 = 8, y1 = -1;
+    std::uint64_t any = 0;
+    for (int x = 0; x < 8; ++x) {
+        const auto w = mask.getWord<std::uint64_t>(x);
+        if (w == 0) continue;
+        x0 = std::min(x0, x);
+        x1 = x;
+        any |= w;
+    }
+    unsigned z_bits = 0;
+    for (int y = 0; y < 8; ++y) {
+        const unsigned b = static_cast<unsigned>(any >> (8 * y)) & 0xffu;
+        if (b == 0) continue;
+        y0 = std::min(y0, y);
+        y1 = y;
+        z_bits |= b;
+    }
+    const int z0 = __builtin_ctz(z_bits), z1 = 31 - __builtin_clz(z_bits);
+    const Coord o = leaf.origin();
+    return {o.offsetBy(x0, y0, z0), o.offsetBy(x1, y1, z1)};
+}
+
 /// Per-task state of the pixel loop: accessors and the current leaf.
 class RayMarcher {
    public:
@@ -109,31 +141,44 @@ class RayMarcher {
         return true;
     }
 
-    /// Trilinear TSDF (voxels) at p; false unless all 8 corners are observed.
+    /// The leaf of the last Nearest or Trilinear call (nullptr if not allocated).
+    const FloatLeaf* leaf() const { return leaf_; }
+
+    /// Trilinear TSDF (voxels) at p over the observed corners of its cell (weights renormalized);
+    /// false when the observed corners carry less than kMinCellWeight of the interpolation
+    /// weight. Noisy fusion leaves scattered unobserved voxels inside the band; requiring all 8
+    /// corners would turn each into a hole.
     bool Trilinear(const Eigen::Vector3f& p, float* value) {
         const int x = FloorInt(p.x()), y = FloorInt(p.y()), z = FloorInt(p.z());
         const float fx = p.x() - x, fy = p.y() - y, fz = p.z() - z;
         std::array<float, 8> c;
+        std::array<bool, 8> seen;
         if ((x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7) {
             if (!Leaf(x, y, z)) return false;
             const int n = LeafOffset(x, y, z);
             static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
             for (int i = 0; i < 8; ++i) {
-                if (!(wbuf_[n + kOff[i]] > min_w_)) return false;
+                seen[i] = wbuf_[n + kOff[i]] > min_w_;
                 c[i] = tbuf_[n + kOff[i]];
             }
         } else {
             for (int i = 0; i < 8; ++i) {
                 const Coord ijk(x + (i >> 2), y + ((i >> 1) & 1), z + (i & 1));
-                if (!(wacc_.getValue(ijk) > min_w_)) return false;
+                seen[i] = wacc_.getValue(ijk) > min_w_;
                 c[i] = tacc_.getValue(ijk);
             }
         }
         // c[i]: bit 2 = x, bit 1 = y, bit 0 = z.
-        const float c00 = c[0] + (c[1] - c[0]) * fz, c01 = c[2] + (c[3] - c[2]) * fz;
-        const float c10 = c[4] + (c[5] - c[4]) * fz, c11 = c[6] + (c[7] - c[6]) * fz;
-        const float c0 = c00 + (c01 - c00) * fy, c1 = c10 + (c11 - c10) * fy;
-        *value = (c0 + (c1 - c0) * fx) * inv_voxel_;
+        float sum = 0, wsum = 0;
+        for (int i = 0; i < 8; ++i) {
+            const float w =
+                ((i & 4) ? fx : 1 - fx) * ((i & 2) ? fy : 1 - fy) * ((i & 1) ? fz : 1 - fz);
+            if (!seen[i]) continue;
+            sum += w * c[i];
+            wsum += w;
+        }
+        if (!(wsum >= kMinCellWeight)) return false;
+        *value = sum / wsum * inv_voxel_;
         return true;
     }
 
@@ -146,6 +191,7 @@ class RayMarcher {
             origin_ = origin;
             const FloatLeaf* t = tacc_.probeConstLeaf(origin);
             const FloatLeaf* w = t ? wacc_.probeConstLeaf(origin) : nullptr;
+            leaf_ = t;
             tbuf_ = t ? t->buffer().data() : nullptr;
             wbuf_ = w ? w->buffer().data() : nullptr;
         }
@@ -156,6 +202,7 @@ class RayMarcher {
     const float inv_voxel_, min_w_;
     Coord origin_;
     bool first_ = true;
+    const FloatLeaf* leaf_ = nullptr;
     const float* tbuf_ = nullptr;
     const float* wbuf_ = nullptr;
 };
@@ -235,7 +282,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             if (!frustum.Intersects(lo, hi)) continue;
             for (auto il = i4->cbeginChildOn(); il; ++il) {
                 if (il->isEmpty()) continue;
-                node_box(il->getNodeBoundingBox(), &lo, &hi);
+                node_box(ActiveBox(*il), &lo, &hi);
                 if (frustum.Intersects(lo, hi)) leaves.push_back(&*il);
             }
         }
@@ -258,7 +305,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             [&](const tbb::blocked_range<std::size_t>& r) {
                 TileMaps& maps = local.local();
                 for (std::size_t li = r.begin(); li != r.end(); ++li) {
-                    const openvdb::CoordBBox b = leaves[li]->getNodeBoundingBox();
+                    const openvdb::CoordBBox b = ActiveBox(*leaves[li]);
                     float zmin = kInf, zmax = -kInf, umin = kInf, umax = -kInf, vmin = kInf,
                           vmax = -kInf;
                     bool behind = false;
@@ -309,127 +356,219 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     // 3. One ray per pixel, tile rows as tasks.
     const float far_m = options.far_m > 0 ? options.far_m : kInf;
     const ColorTree* color_tree = options.color ? &volume.color()->tree() : nullptr;
-    tbb::enumerable_thread_specific<std::size_t> hits(0);
+    tbb::enumerable_thread_specific<std::size_t> hits(0), steps(0);
     tbb::parallel_for(tbb::blocked_range<int>(0, nty), [&](const tbb::blocked_range<int>& rows) {
         RayMarcher march(volume, min_w);
         std::optional<openvdb::tree::ValueAccessor<const ColorTree>> cacc;
         if (color_tree) cacc.emplace(*color_tree);
         std::size_t& n_hits = hits.local();
-        for (int ty = rows.begin(); ty != rows.end(); ++ty) {
-            for (int tx = 0; tx < ntx; ++tx) {
-                const std::size_t t = static_cast<std::size_t>(ty) * ntx + tx;
-                const float z_lo = std::max(tile_near_[t], options.near_m);
-                const float z_hi = std::min(tile_far_[t], far_m);
-                if (!(z_lo <= z_hi)) continue;
-                const int v_end = std::min(K.height, (ty + 1) * kTile);
-                const int u_end = std::min(K.width, (tx + 1) * kTile);
-                for (int v = ty * kTile; v < v_end; ++v) {
-                    for (int u = tx * kTile; u < u_end; ++u) {
-                        const Eigen::Vector3f D =
-                            cam.Direction(static_cast<float>(u), static_cast<float>(v));
-                        const float z_per_voxel = 1.f / D.norm();
-                        const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
-                        float z = z_lo, prev_z = 0, prev_v = 0;
-                        bool have_prev = false;
-                        float hit_z = 0;
-                        for (int step = 0; step < 1 << 14 && z <= z_hi; ++step) {
-                            const Eigen::Vector3f p = at(z);
-                            float val = 0;
-                            bool missing = false;
-                            if (!march.Nearest(p, &val, &missing)) {
-                                have_prev = false;
-                                if (missing) {
-                                    const Coord origin(FloorInt(p.x() + 0.5f) & ~7,
-                                                       FloorInt(p.y() + 0.5f) & ~7,
-                                                       FloorInt(p.z() + 0.5f) & ~7);
-                                    const float z_exit = LeafExitZ(cam.C, D, origin);
-                                    z = std::max(z_exit, z) + 1e-3f * z_per_voxel;
-                                } else {
-                                    z += z_per_voxel;
-                                }
+        std::size_t& n_steps = steps.local();
+        // z-depth of pixel (u, v)'s first + to - crossing in [z_lo, z_hi], 0 if none.
+        const auto cast = [&](int u, int v, float z_lo, float z_hi) -> float {
+            const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
+            const float z_per_voxel = 1.f / D.norm();
+            const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
+            float z = z_lo, prev_z = 0, prev_v = 0;
+            bool have_prev = false;
+            float hit_z = 0;
+            int step = 0;
+            for (; step < 1 << 14 && z <= z_hi; ++step) {
+                const Eigen::Vector3f p = at(z);
+                float val = 0;
+                bool missing = false;
+                if (!march.Nearest(p, &val, &missing)) {
+                    have_prev = false;
+                    if (missing) {
+                        const Coord origin(FloorInt(p.x() + 0.5f) & ~7, FloorInt(p.y() + 0.5f) & ~7,
+                                           FloorInt(p.z() + 0.5f) & ~7);
+                        const float z_exit = LeafExitZ(cam.C, D, origin);
+                        z = std::max(z_exit, z) + 1e-3f * z_per_voxel;
+                    } else {
+                        // Unobserved voxel of an allocated leaf: jump to where the
+                        // ray enters the leaf's observed box, or out of the leaf.
+                        const openvdb::CoordBBox b = ActiveBox(*march.leaf());
+                        float t_in = -kInf, t_out = kInf;
+                        for (int a = 0; a < 3; ++a) {
+                            const float lo_a = b.min()[a] - 0.5f, hi_a = b.max()[a] + 0.5f;
+                            if (D[a] == 0.f) {
+                                if (cam.C[a] < lo_a || cam.C[a] > hi_a) t_out = -kInf;
                                 continue;
                             }
-                            if (have_prev && prev_v > 0.f && val <= 0.f) {
-                                // Bracketed between prev_z (+) and z (-): refine on trilinear
-                                // samples (all 8 corners observed) by regula falsi.
-                                float za = prev_z, zb = z, fa = 0, fb = 0;
-                                bool ok =
-                                    march.Trilinear(at(za), &fa) && march.Trilinear(at(zb), &fb);
-                                if (ok && fa <= 0.f) {  // the crossing lies before za
-                                    const float zc = za - z_per_voxel;
-                                    float fc = 0;
-                                    ok = march.Trilinear(at(zc), &fc) && fc > 0.f;
-                                    if (ok) {
-                                        zb = za, fb = fa, za = zc, fa = fc;
-                                    }
-                                } else if (ok && fb > 0.f) {  // ... or after zb
-                                    const float zc = zb + z_per_voxel;
-                                    float fc = 0;
-                                    ok = march.Trilinear(at(zc), &fc) && fc <= 0.f;
-                                    if (ok) {
-                                        za = zb, fa = fb, zb = zc, fb = fc;
-                                    }
-                                }
-                                if (ok) {
-                                    for (int it = 0; it < 3; ++it) {
-                                        const float zm = za + (zb - za) * fa / (fa - fb);
-                                        float fm = 0;
-                                        if (!march.Trilinear(at(zm), &fm)) break;
-                                        if (fm > 0.f) {
-                                            za = zm, fa = fm;
-                                        } else {
-                                            zb = zm, fb = fm;
-                                        }
-                                        if (std::abs(fm) < 1e-4f) break;
-                                    }
-                                    hit_z = za + (zb - za) * fa / (fa - fb);
-                                    break;
-                                }
-                                // A cell with an unobserved corner makes no surface, as in
-                                // marching cubes: march on.
-                            }
-                            have_prev = true;
-                            prev_v = val;
-                            prev_z = z;
-                            z += (val > 1.25f ? 0.8f * val : 1.f) * z_per_voxel;
+                            const float t0 = (lo_a - cam.C[a]) / D[a],
+                                        t1 = (hi_a - cam.C[a]) / D[a];
+                            t_in = std::max(t_in, std::min(t0, t1));
+                            t_out = std::min(t_out, std::max(t0, t1));
                         }
-                        if (!(hit_z > 0.f)) continue;
-                        out.depth(v, u) = hit_z;
-                        ++n_hits;
-                        const Eigen::Vector3f p = at(hit_z);
-                        if (options.normals) {
-                            Eigen::Vector3f g;
-                            bool ok = true;
-                            for (int a = 0; a < 3 && ok; ++a) {
-                                Eigen::Vector3f dp = Eigen::Vector3f::Zero();
-                                dp[a] = 1.f;
-                                float f1 = 0, f0 = 0;
-                                ok = march.Trilinear(p + dp, &f1) && march.Trilinear(p - dp, &f0);
-                                g[a] = f1 - f0;
+                        if (t_in > z && t_in <= t_out) {
+                            z = t_in + 1e-3f * z_per_voxel;
+                        } else if (t_out < z || t_in > t_out) {
+                            const Coord origin = march.leaf()->origin();
+                            z = std::max(LeafExitZ(cam.C, D, origin), z) + 1e-3f * z_per_voxel;
+                        } else {
+                            z += z_per_voxel;
+                        }
+                    }
+                    continue;
+                }
+                if (have_prev && prev_v > 0.f && val <= 0.f) {
+                    // Nearest samples change sign between prev_z and z. Find the
+                    // crossing of the trilinear field from a voxel before to a voxel
+                    // after, in half-voxel steps, then refine it by regula falsi.
+                    const float h = 0.5f * z_per_voxel;
+                    float za = 0, fa = 0, zb = 0, fb = 0;
+                    bool found = false;
+                    {  // First try half a voxel around the nearest samples' crossing.
+                        const float z_est = prev_z + (z - prev_z) * prev_v / (prev_v - val);
+                        za = z_est - h;
+                        zb = z_est + h;
+                        found = march.Trilinear(at(za), &fa) && fa > 0.f &&
+                                march.Trilinear(at(zb), &fb) && fb <= 0.f;
+                    }
+                    bool have_a = false;
+                    if (!found) {  // ... else scan from a voxel before to one after
+                        za = prev_z - 2 * h;
+                        have_a = march.Trilinear(at(za), &fa);
+                    }
+                    for (int k = 1; !found; ++k) {
+                        const float zt = prev_z + (k - 2) * h;
+                        if (zt > z + 2 * h + 1e-6f * z_per_voxel) break;
+                        float ft = 0;
+                        if (!march.Trilinear(at(zt), &ft)) {
+                            have_a = false;
+                            continue;
+                        }
+                        if (have_a && fa > 0.f && ft <= 0.f) {
+                            zb = zt, fb = ft, found = true;
+                        } else {
+                            za = zt, fa = ft, have_a = true;
+                        }
+                    }
+                    if (found) {
+                        for (int it = 0; it < 2; ++it) {
+                            const float zm = za + (zb - za) * fa / (fa - fb);
+                            float fm = 0;
+                            if (!march.Trilinear(at(zm), &fm)) break;
+                            if (std::abs(fm) < 1e-5f) {
+                                za = zb = zm;
+                                break;
                             }
-                            if (ok && g.squaredNorm() > 0.f) {
-                                Eigen::Vector3f n = (cam_from_volume_R * g).normalized();
-                                if (n.dot(Eigen::Vector3f((u - cam.cx) / cam.fx,
-                                                          (v - cam.cy) / cam.fy, 1.f)) > 0)
-                                    n = -n;
-                                out.normal_in_cam(v, u) = cv::Vec3f(n.x(), n.y(), n.z());
+                            if (fm > 0.f) {
+                                za = zm, fa = fm;
+                            } else {
+                                zb = zm, fb = fm;
                             }
                         }
-                        if (cacc) {
-                            const Coord ijk(FloorInt(p.x() + 0.5f), FloorInt(p.y() + 0.5f),
-                                            FloorInt(p.z() + 0.5f));
-                            const openvdb::Vec3s c = cacc->getValue(ijk);
-                            const auto to8 = [](float x) {
-                                return static_cast<uchar>(std::clamp(x + 0.5f, 0.f, 255.f));
-                            };
-                            out.color(v, u) = cv::Vec3b(to8(c[0]), to8(c[1]), to8(c[2]));
+                        hit_z = za == zb ? za : za + (zb - za) * fa / (fa - fb);
+                        break;
+                    }
+                    // No crossing of the trilinear field with all corners observed
+                    // (noise, or an unobserved corner as marching cubes skips): march on.
+                }
+                have_prev = true;
+                prev_v = val;
+                prev_z = z;
+                z += (val > 1.25f ? 0.8f * val : 1.f) * z_per_voxel;
+            }
+            n_steps += step;
+            return hit_z;
+        };
+        // Normals and colour at a hit.
+        const auto shade = [&](int u, int v, float hit_z) {
+            const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
+            const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
+            const Eigen::Vector3f p = at(hit_z);
+            if (options.normals) {
+                Eigen::Vector3f g;
+                bool ok = true;
+                for (int a = 0; a < 3 && ok; ++a) {
+                    Eigen::Vector3f dp = Eigen::Vector3f::Zero();
+                    dp[a] = 1.f;
+                    float f1 = 0, f0 = 0;
+                    ok = march.Trilinear(p + dp, &f1) && march.Trilinear(p - dp, &f0);
+                    g[a] = f1 - f0;
+                }
+                if (ok && g.squaredNorm() > 0.f) {
+                    Eigen::Vector3f n = (cam_from_volume_R * g).normalized();
+                    if (n.dot(Eigen::Vector3f((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.f)) >
+                        0)
+                        n = -n;
+                    out.normal_in_cam(v, u) = cv::Vec3f(n.x(), n.y(), n.z());
+                }
+            }
+            if (cacc) {
+                const Coord ijk(FloorInt(p.x() + 0.5f), FloorInt(p.y() + 0.5f),
+                                FloorInt(p.z() + 0.5f));
+                const openvdb::Vec3s c = cacc->getValue(ijk);
+                const auto to8 = [](float x) {
+                    return static_cast<uchar>(std::clamp(x + 0.5f, 0.f, 255.f));
+                };
+                out.color(v, u) = cv::Vec3b(to8(c[0]), to8(c[1]), to8(c[2]));
+            }
+        };
+        const auto tile_range = [&](int u, int v, float* z_lo, float* z_hi) {
+            const std::size_t t = static_cast<std::size_t>(v / kTile) * ntx + u / kTile;
+            *z_lo = std::max(tile_near_[t], options.near_m);
+            *z_hi = std::min(tile_far_[t], far_m);
+            return *z_lo <= *z_hi;
+        };
+        const int v_begin = rows.begin() * kTile, v_end = std::min(K.height, rows.end() * kTile);
+        // Coarse pass: every kCoarse-th pixel of these rows and of the next coarse row.
+        const int ncu = (K.width - 1) / kCoarse + 1;
+        const int cv_begin = v_begin / kCoarse,
+                  cv_end = std::min((K.height - 1) / kCoarse, (v_end - 1) / kCoarse + 1);
+        std::vector<float> coarse(static_cast<std::size_t>(cv_end - cv_begin + 1) * ncu, 0.f);
+        const auto coarse_at = [&](int cu, int cvv) -> float& {
+            return coarse[static_cast<std::size_t>(cvv - cv_begin) * ncu + cu];
+        };
+        if (options.coarse_to_fine) {
+            for (int cvv = cv_begin; cvv <= cv_end; ++cvv) {
+                for (int cu = 0; cu < ncu; ++cu) {
+                    float z_lo, z_hi;
+                    const int u = cu * kCoarse, v = cvv * kCoarse;
+                    if (tile_range(u, v, &z_lo, &z_hi)) coarse_at(cu, cvv) = cast(u, v, z_lo, z_hi);
+                }
+            }
+        }
+        for (int v = v_begin; v < v_end; ++v) {
+            for (int u = 0; u < K.width; ++u) {
+                float z_lo, z_hi;
+                if (!tile_range(u, v, &z_lo, &z_hi)) continue;
+                float hit_z = 0;
+                bool done = false;
+                if (options.coarse_to_fine) {
+                    // The 4 coarse rays around the pixel: when they all hit within a few voxels
+                    // of each other, the pixel's ray starts just before the nearest of them.
+                    const int cu0 = u / kCoarse, cv0 = v / kCoarse;
+                    const int cu1 = std::min(cu0 + 1, ncu - 1), cv1 = std::min(cv0 + 1, cv_end);
+                    if (u % kCoarse == 0 && v % kCoarse == 0) {
+                        hit_z = coarse_at(cu0, cv0);
+                        done = true;
+                    } else {
+                        const float c[4] = {coarse_at(cu0, cv0), coarse_at(cu1, cv0),
+                                            coarse_at(cu0, cv1), coarse_at(cu1, cv1)};
+                        const float lo = std::min(std::min(c[0], c[1]), std::min(c[2], c[3]));
+                        const float hi = std::max(std::max(c[0], c[1]), std::max(c[2], c[3]));
+                        if (lo > 0.f &&
+                            hi - lo <= kCoarseSpreadVoxels * voxel_m * std::max(1.f, hi)) {
+                            // 2 voxels of depth are at least 2 voxels along the ray.
+                            const float margin = 2.f * voxel_m;
+                            hit_z = cast(u, v, std::max(z_lo, lo - margin),
+                                         std::min(z_hi, hi + margin));
+                            done = hit_z > 0.f;
                         }
                     }
                 }
+                if (!done) hit_z = cast(u, v, z_lo, z_hi);
+                if (!(hit_z > 0.f)) continue;
+                out.depth(v, u) = hit_z;
+                ++n_hits;
+                if (options.normals || cacc) shade(u, v, hit_z);
             }
         }
     });
     for (const std::size_t n : hits) out.hits += n;
+    for (const std::size_t n : steps) out.march_steps += n;
+    for (std::size_t t = 0; t < ntiles; ++t) out.tiles_empty += !(tile_near_[t] <= tile_far_[t]);
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
     return out;
 }

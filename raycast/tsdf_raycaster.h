@@ -23,6 +23,10 @@ struct RaycastOptions {
     float far_m = 0.f;     // rays end at this z-depth, m; 0 = no limit but the map's extent
     bool normals = false;  // also compute unit normals (camera frame, facing the camera)
     bool color = false;    // also sample the colour grid (the volume must have one)
+    /// Cast every 4th pixel first; a pixel whose 4 coarse neighbours hit one surface starts its
+    /// ray 2 voxels before the nearest of them. Faster; can miss objects thinner than 4 pixels
+    /// that all 4 neighbours miss. false = every ray marches from its tile's depth bound.
+    bool coarse_to_fine = true;
 
     /// @throws vantage::InvalidArgument naming the field and its value.
     void Validate() const;
@@ -35,6 +39,8 @@ struct RaycastImage {
     ColorImage color;                   // BGR8 fused colour, black at misses; empty unless asked
     std::size_t hits = 0;               // pixels with a surface
     std::size_t leaves_in_frustum = 0;  // leaves whose bounds were projected
+    std::size_t tiles_empty = 0;        // 8x8 tiles no leaf projects onto (no ray cast)
+    std::size_t march_steps = 0;        // samples taken along all rays
     double seconds = 0;                 // wall time
 };
 
