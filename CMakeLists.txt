@@ -38,6 +38,7 @@ find_package(nlohmann_json 3 REQUIRED)
 add_subdirectory(datasets)
 add_subdirectory(fusion)
 add_subdirectory(raycast)
+add_subdirectory(dibr)
 add_subdirectory(apps)
 
 if(VANTAGE_BUILD_TESTS)

@@ -6,10 +6,14 @@ add_library(vantage_cli STATIC
   reconstruct_command.cpp
   eval_command.cpp
   depth_command.cpp
+  restore_command.cpp
+  bench_restore_command.cpp
 )
 target_include_directories(vantage_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(vantage_cli PRIVATE ${VANTAGE_WARNING_FLAGS})
-target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion vantage::raycast nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion vantage::raycast vantage::dibr nlohmann_json::nlohmann_json CLI11::CLI11)
+# bench restore's peers: cv::inpaint and the ximgproc fast global smoother (libopencv-contrib-dev).
+target_link_libraries(vantage_cli PRIVATE opencv_photo opencv_ximgproc TBB::tbb)
 
 add_executable(vantage main.cpp)
 target_compile_options(vantage PRIVATE ${VANTAGE_WARNING_FLAGS})

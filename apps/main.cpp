@@ -17,9 +17,13 @@ int main(int argc, char** argv) {
     va::RegisterInfoCommand(app, commands);
     va::RegisterReconstructCommand(app, commands);
     va::RegisterDepthCommand(app, commands);
+    va::RegisterRestoreCommand(app, commands);
     auto* eval = app.add_subcommand("eval", "Evaluate outputs against ground truth");
     eval->require_subcommand(1);
     va::RegisterEvalCommands(*eval, commands);
+    auto* bench = app.add_subcommand("bench", "Benchmarks: vantage and its peers on the same data");
+    bench->require_subcommand(1);
+    va::RegisterBenchRestore(*bench, commands);
 
     try {
         app.parse(argc, argv);

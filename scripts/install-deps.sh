@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake ninja-build pkg-config ccache git
-  libopenvdb-dev libeigen3-dev libopencv-dev libtbb-dev libblosc-dev libboost-iostreams-dev
+  libopenvdb-dev libeigen3-dev libopencv-dev libopencv-contrib-dev libtbb-dev libblosc-dev libboost-iostreams-dev
   libosmesa6-dev libgl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev

@@ -41,3 +41,16 @@ vantage_add_test(NAME raycast_test
     raycast/tsdf_raycaster_test.cpp
     raycast/mesh_renderer_test.cpp
   LIBS vantage::raycast vantage::fusion vantage::datasets TBB::tbb)
+
+vantage_add_test(NAME dibr_test
+  SRCS
+    dibr/tv_inpaint_test.cpp
+    dibr/tgv_inpaint_test.cpp
+    dibr/edge_weights_test.cpp
+  LIBS vantage::dibr TBB::tbb opencv_imgproc
+  LABELS dibr)
+
+vantage_add_test(NAME dibr_realdata_test
+  SRCS dibr/restore_realdata_test.cpp
+  LIBS vantage_cli vantage::dibr opencv_photo opencv_imgproc
+  LABELS realdata)

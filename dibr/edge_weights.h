@@ -1,0 +1,43 @@
+#pragma once
+/// @file
+/// Regularization weights from a colour image (thesis section 3.4): low across colour edges, so
+/// that a depth jump costs less where the colour jumps too.
+
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "datasets/types.h"
+
+namespace vantage {
+
+enum class EdgeWeightKind {
+    kRational,     // g = 1 / (1 + |grad I|^2 / s^2) (thesis, Perona-Malik)
+    kExponential,  // g = exp(-beta |grad I|^gamma)
+};
+
+/// "rational" / "exponential".
+std::string ToString(EdgeWeightKind kind);
+/// Inverse of ToString. @throws vantage::InvalidArgument on an unknown name.
+EdgeWeightKind ParseEdgeWeightKind(const std::string& name);
+
+/// Options of ComputeEdgeWeights. |grad I| is in 8-bit grey levels per pixel: the RMS over the
+/// B, G, R channels of the forward-difference gradient at the pixel (the same differences the
+/// TV solver applies at that pixel), so colour edges of equal brightness count too.
+struct EdgeWeightOptions {
+    EdgeWeightKind kind = EdgeWeightKind::kRational;
+    float s = 8.f;            // kRational: gradient scale, levels / px, > 0
+    float beta = 0.2f;        // kExponential: rate, > 0
+    float gamma = 0.8f;       // kExponential: exponent, > 0
+    float min_weight = 0.f;   // lower bound of g, [0, 1]
+    float blur_sigma_px = 0;  // Gaussian pre-smoothing of the colour image, px, >= 0 (0 = none)
+
+    /// @throws vantage::InvalidArgument naming the field.
+    void Validate() const;
+};
+
+/// Per-pixel weights g in [min_weight, 1], CV_32FC1, same size as color. Parallel over rows;
+/// the result does not depend on the thread count.
+/// @throws vantage::InvalidArgument if color is empty or options are invalid.
+cv::Mat1f ComputeEdgeWeights(const ColorImage& color, const EdgeWeightOptions& options = {});
+
+}  // namespace vantage

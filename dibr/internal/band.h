@@ -1,0 +1,146 @@
+#pragma once
+/// @file
+/// The narrow band of connected components of unknown pixels, indexed once as row spans of
+/// structure-of-arrays storage (DESIGN-NOTES "TV inpainting").
+///
+/// A Band holds one or more whole components (a batch: small components share one storage so
+/// that one pass iterates them all). Row k of a component covers image row rows[k].y; pixel
+/// (y, x) of that row is stored at index rows[k].base + x, so the right neighbour is i + 1 and
+/// the pixel below is i + (base of the next row - base): every inner loop runs over contiguous
+/// memory with one constant offset per span and vectorizes. Each component has a padding row
+/// above and below and a padding column on each side of every row; padding is read but never
+/// updated, padding outside the image holds 0 and has zero dual steps, which realises the
+/// Neumann boundary of the forward-difference gradient (and the zero flux of its adjoint, the
+/// backward-difference divergence).
+///
+/// Dual node i (the forward-difference gradient at pixel i) is active when it touches a
+/// variable; inactive nodes have radius 0, so their dual stays 0 and they contribute nothing.
+
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <vector>
+
+namespace vantage::dibr_internal {
+
+constexpr int kMaxChannels = 4;
+
+/// A closed column interval, empty when lo > hi.
+struct ColumnInterval {
+    int lo = 1 << 30, hi = -(1 << 30);
+    bool empty() const { return lo > hi; }
+    void Add(int a, int b) {
+        if (a > b) return;
+        lo = a < lo ? a : lo;
+        hi = b > hi ? b : hi;
+    }
+    void Add(const ColumnInterval& o) { Add(o.lo, o.hi); }
+};
+
+/// One stored row of a component. Image x in [x0, x1) is stored at base + x.
+struct SpanRow {
+    int y = 0;                         // image row (may be -1 or height: padding)
+    int x0 = 0, x1 = 0;                // stored image columns (may reach -1 and width: padding)
+    int base = 0;                      // storage index of (y, 0), possibly negative
+    int dual_x0 = 0, dual_x1 = 0;      // nodes iterated by the dual step
+    int primal_x0 = 0, primal_x1 = 0;  // pixels iterated by the primal step (all variables)
+};
+
+/// Contiguous storage ranges the kernels iterate, with the vertical neighbour offset.
+struct DualSpan {
+    int i0, i1, down;  // nodes [i0, i1); the pixel below node i is i + down
+};
+struct PrimalSpan {
+    int i0, i1, up;  // pixels [i0, i1); the node above pixel i is i + up
+    int component;   // index into Band::components (its box bounds)
+};
+
+/// One component of a band.
+struct BandComponent {
+    int label = 0;
+    int row_begin = 0, row_end = 0;  // its rows in Band::rows, padding rows included
+    int num_variables = 0;
+    std::int64_t stored = 0;                             // stored pixels
+    float lo[kMaxChannels] = {}, hi[kMaxChannels] = {};  // box of the known values it sees
+                                                         // (the maximum principle)
+    float step_scale = 1.f;
+};
+
+/// Inputs shared by all components of one call.
+struct BandInputs {
+    const cv::Mat* image = nullptr;  // CV_32FC(channels)
+    const cv::Mat1b* known = nullptr;
+    const cv::Mat1f* weights = nullptr;  // empty: g = 1
+    const cv::Mat1i* labels = nullptr;   // component label per pixel (0 = not a variable)
+    int channels = 1;
+    bool data_term = false;  // variables that are known carry the data term
+    bool preconditioned = true;
+};
+
+/// The storage of a batch of components, with the solver state.
+struct Band {
+    int channels = 1;
+    bool preconditioned = true;
+    int size = 0;  // stored pixels
+    std::vector<BandComponent> components;
+    std::vector<SpanRow> rows;
+    std::vector<DualSpan> dual;
+    std::vector<PrimalSpan> primal;
+    // Per stored pixel (channel-planar arrays hold channels * size floats, channel c at
+    // c * size; they are laid out once Finalize has run).
+    std::vector<float> u, ubar, px, py;
+    std::vector<float> f;            // known value, planar
+    std::vector<float> radius;       // g at active nodes, else 0 (|p| <= radius)
+    std::vector<float> sx, sy;       // dual steps of the x / y differences (0: no edge)
+    std::vector<float> shrink;       // Huber prox factor 1 / (1 + sigma alpha / g)
+    std::vector<float> tau;          // primal step (0: fixed pixel)
+    std::vector<float> lambda;       // data weight of known variables, else 0
+    std::vector<float> c1, c2;       // data prox: u = v * c1 + c2 (c2 planar)
+    std::vector<std::uint8_t> var;   // 1 = variable
+    std::vector<std::uint8_t> edge;  // bit 0: the x difference exists (x + 1 < width),
+                                     // bit 1: the y difference exists (y + 1 < height)
+    // Scratch.
+    std::vector<ColumnInterval> var_rows;
+    std::vector<float> tmp;  // interleaved values while appending
+    std::vector<double> dual_energy, dual_gap, primal_energy, primal_gap;  // per span
+    std::vector<float> span_change;
+    std::vector<float> pyr;  // push-pull pyramid values
+    std::vector<std::uint8_t> pyr_w;
+
+    void Clear();
+    std::int64_t num_variables() const;
+};
+
+/// Appends the component with the given label whose variables lie in bbox (image coordinates):
+/// values (unknowns from the warm start), radii, edge bits, box bounds and unit steps. Returns
+/// false, appending nothing, when the component's boundary is constant in every channel; then
+/// *constant receives that value per channel (the exact solution: energy 0).
+bool AppendComponent(const BandInputs& in,
+                     int label,
+                     const cv::Rect& bbox,
+                     bool push_pull,
+                     Band* band,
+                     float* constant);
+
+/// Lays the appended components out for the kernels (planar channels, flat span lists) and sets
+/// the steps: preconditioned (Pock-Chambolle 2011, alpha = 1, in the p = g q form) sigma =
+/// g / (s n_var), tau = s / (sum of g over the edges at the pixel), or scalar sigma0 / s, tau0 s,
+/// with s the component's step scale (s = scale_factor * its box range when step_scale is 0).
+/// Also derives the Huber shrink and the data-term prox factors.
+void Finalize(float step_scale,
+              float scale_factor,
+              float tau0,
+              float sigma0,
+              float huber_alpha,
+              float lambda,
+              Band* band);
+
+/// Writes the band's variables into out (same type as the input image).
+void WriteBack(const Band& band, cv::Mat* out);
+
+/// Band-level difference operators with the solver's index arithmetic (for tests; one
+/// channel): forward differences at every node of the dual spans (masked by the edge bits; 0
+/// elsewhere), and the backward divergence at every pixel of the primal spans (0 elsewhere).
+void BandGradient(const Band& band, const float* u, float* gx, float* gy);
+void BandDivergence(const Band& band, const float* px, const float* py, float* div);
+
+}  // namespace vantage::dibr_internal

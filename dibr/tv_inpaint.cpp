@@ -1,0 +1,598 @@
+#include "dibr/tv_inpaint.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cfloat>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "dibr/internal/band.h"
+#include "dibr/internal/components.h"
+
+#if defined(__GNUC__) && !defined(__clang__)
+#define VANTAGE_IVDEP _Pragma("GCC ivdep")
+#elif defined(__clang__)
+#define VANTAGE_IVDEP _Pragma("clang loop vectorize(assume_safety)")
+#else
+#define VANTAGE_IVDEP
+#endif
+
+namespace vantage {
+
+using dibr_internal::Band;
+using dibr_internal::BandInputs;
+
+std::string ToString(TvStepRule rule) {
+    return rule == TvStepRule::kPreconditioned ? "preconditioned" : "scalar";
+}
+std::string ToString(TvWarmStart warm_start) {
+    return warm_start == TvWarmStart::kPushPull ? "push-pull" : "mean";
+}
+
+void TvInpaintOptions::Validate() const {
+    VANTAGE_CHECK_ARG(std::isfinite(huber_alpha) && huber_alpha >= 0.f,
+                      "TvInpaintOptions::huber_alpha = " << huber_alpha);
+    VANTAGE_CHECK_ARG(std::isfinite(lambda) && lambda >= 0.f,
+                      "TvInpaintOptions::lambda = " << lambda);
+    VANTAGE_CHECK_ARG(data_ring_px >= 1 && data_ring_px <= 64,
+                      "TvInpaintOptions::data_ring_px = " << data_ring_px);
+    VANTAGE_CHECK_ARG(std::isfinite(tau) && tau > 0.f, "TvInpaintOptions::tau = " << tau);
+    VANTAGE_CHECK_ARG(std::isfinite(sigma) && sigma > 0.f, "TvInpaintOptions::sigma = " << sigma);
+    VANTAGE_CHECK_ARG(tau * sigma * 8.f < 1.f, "TvInpaintOptions: tau * sigma * L^2 = "
+                                                   << tau * sigma * 8.f
+                                                   << " with L^2 = 8, need < 1 (unstable)");
+    VANTAGE_CHECK_ARG(std::isfinite(step_scale) && step_scale >= 0.f,
+                      "TvInpaintOptions::step_scale = " << step_scale);
+    VANTAGE_CHECK_ARG(max_iterations > 0, "TvInpaintOptions::max_iterations = " << max_iterations);
+    VANTAGE_CHECK_ARG(std::isfinite(gap_tolerance) && gap_tolerance >= 0.f,
+                      "TvInpaintOptions::gap_tolerance = " << gap_tolerance);
+    VANTAGE_CHECK_ARG(std::isfinite(change_tolerance) && change_tolerance >= 0.f,
+                      "TvInpaintOptions::change_tolerance = " << change_tolerance);
+    VANTAGE_CHECK_ARG(check_every > 0, "TvInpaintOptions::check_every = " << check_every);
+    VANTAGE_CHECK_ARG(std::isfinite(auto_step_factor) && auto_step_factor > 0.f,
+                      "TvInpaintOptions::auto_step_factor = " << auto_step_factor);
+    VANTAGE_CHECK_ARG(batch_variables > 0,
+                      "TvInpaintOptions::batch_variables = " << batch_variables);
+    VANTAGE_CHECK_ARG(parallel_min_pixels > 0,
+                      "TvInpaintOptions::parallel_min_pixels = " << parallel_min_pixels);
+}
+
+namespace {
+
+// Per-component outcome, aggregated in component order.
+struct ComponentStats {
+    int iterations = 0;
+    double energy = 0, gap = 0;
+    bool converged = false;
+    int exact = 0;  // components solved without iterating
+    std::int64_t variables = 0, iterated_variables = 0, stored = 0;
+};
+
+// Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
+inline double Huber(double r, double alpha) {
+    if (alpha <= 0) return r;
+    return r <= alpha ? r * r / (2 * alpha) : r - alpha / 2;
+}
+
+template <typename F>
+void ForSpans(int n, bool parallel, F&& f) {
+    if (parallel) {
+        tbb::parallel_for(tbb::blocked_range<int>(0, n, 32), [&](const tbb::blocked_range<int>& r) {
+            for (int j = r.begin(); j != r.end(); ++j) f(j);
+        });
+    } else {
+        for (int j = 0; j < n; ++j) f(j);
+    }
+}
+
+// Chambolle-Pock 2011, Alg. 1 (theta = 1) on one band, C coupled channels.
+template <int C>
+struct BandSolver {
+    Band& b;
+    const std::size_t n;
+    explicit BandSolver(Band& band) : b(band), n(static_cast<std::size_t>(band.size)) {}
+
+    // p <- proj_{|p| <= g}((p + sigma grad ubar) * shrink): the weighted Huber prox of F*.
+    __attribute__((noinline)) void DualSpan(int j) {
+        const dibr_internal::DualSpan sp = b.dual[j];
+        float* __restrict px[C];
+        float* __restrict py[C];
+        const float* __restrict ub[C];
+        for (int c = 0; c < C; ++c) {
+            px[c] = b.px.data() + c * n;
+            py[c] = b.py.data() + c * n;
+            ub[c] = b.ubar.data() + c * n;
+        }
+        const float* __restrict sx = b.sx.data();
+        const float* __restrict sy = b.sy.data();
+        const float* __restrict sh = b.shrink.data();
+        const float* __restrict rad = b.radius.data();
+        const int down = sp.down;
+        // The arrays never alias (distinct channels and variables); tell the vectorizer so.
+        VANTAGE_IVDEP
+        for (int i = sp.i0; i < sp.i1; ++i) {
+            float qx[C], qy[C];
+            float n2 = 0.f;
+            for (int c = 0; c < C; ++c) {
+                qx[c] = (px[c][i] + sx[i] * (ub[c][i + 1] - ub[c][i])) * sh[i];
+                qy[c] = (py[c][i] + sy[i] * (ub[c][i + down] - ub[c][i])) * sh[i];
+                n2 += qx[c] * qx[c] + qy[c] * qy[c];
+            }
+            const float g = rad[i];
+            const float s =
+                g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
+            for (int c = 0; c < C; ++c) {
+                px[c][i] = qx[c] * s;
+                py[c][i] = qy[c] * s;
+            }
+        }
+    }
+
+    // u <- clamp(prox_G(u + tau div p)) on the box, ubar <- 2 u_new - u. Returns
+    // max |u_new - u| when kChange.
+    template <bool kData, bool kChange>
+    __attribute__((noinline)) float PrimalSpan(int j) {
+        const dibr_internal::PrimalSpan sp = b.primal[j];
+        const dibr_internal::BandComponent& comp = b.components[sp.component];
+        const float* __restrict tau = b.tau.data();
+        const float* __restrict c1 = kData ? b.c1.data() : nullptr;
+        const int up = sp.up;
+        float change = 0.f;
+        for (int c = 0; c < C; ++c) {
+            const float* __restrict px = b.px.data() + c * n;
+            const float* __restrict py = b.py.data() + c * n;
+            float* __restrict u = b.u.data() + c * n;
+            float* __restrict ub = b.ubar.data() + c * n;
+            const float* __restrict c2 = kData ? b.c2.data() + c * n : nullptr;
+            const float lo = comp.lo[c], hi = comp.hi[c];
+            VANTAGE_IVDEP
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                const float div = px[i] - px[i - 1] + py[i] - py[i + up];
+                float v = u[i] + tau[i] * div;
+                if constexpr (kData) v = v * c1[i] + c2[i];
+                v = std::min(std::max(v, lo), hi);
+                if constexpr (kChange) change = std::max(change, std::abs(v - u[i]));
+                ub[i] = 2.f * v - u[i];
+                u[i] = v;
+            }
+        }
+        return change;
+    }
+
+    // Fenchel-Young terms of F at the nodes of dual span j: F(z) = g h_alpha(|z|),
+    // F*(p) = alpha |p|^2 / (2 g) on |p| <= g.
+    __attribute__((noinline)) void DualGap(int j, double alpha) {
+        const dibr_internal::DualSpan sp = b.dual[j];
+        double energy = 0, gap = 0;
+        for (int i = sp.i0; i < sp.i1; ++i) {
+            const double g = b.radius[i];
+            if (g <= 0) continue;
+            const std::uint8_t e = b.edge[i];
+            double z2 = 0, zp = 0, pp = 0;
+            for (int c = 0; c < C; ++c) {
+                const float* u = b.u.data() + c * n;
+                const double zx = (e & 1) ? double(u[i + 1]) - u[i] : 0.0;
+                const double zy = (e & 2) ? double(u[i + sp.down]) - u[i] : 0.0;
+                const double qx = b.px[c * n + i], qy = b.py[c * n + i];
+                z2 += zx * zx + zy * zy;
+                zp += zx * qx + zy * qy;
+                pp += qx * qx + qy * qy;
+            }
+            const double h = g * Huber(std::sqrt(z2), alpha);
+            energy += h;
+            gap += h + alpha * pp / (2 * g) - zp;
+        }
+        b.dual_energy[j] = energy;
+        b.dual_gap[j] = gap;
+    }
+
+    // Fenchel-Young terms of G at the variables of primal span j, with w = div p.
+    __attribute__((noinline)) void PrimalGap(int j) {
+        const dibr_internal::PrimalSpan sp = b.primal[j];
+        const dibr_internal::BandComponent& comp = b.components[sp.component];
+        double energy = 0, gap = 0;
+        for (int i = sp.i0; i < sp.i1; ++i) {
+            if (!b.var[i]) continue;
+            const double lam = b.lambda[i];
+            for (int c = 0; c < C; ++c) {
+                const float* px = b.px.data() + c * n;
+                const float* py = b.py.data() + c * n;
+                const double w = double(px[i]) - px[i - 1] + py[i] - py[i + sp.up];
+                const double u = b.u[c * n + i];
+                const double lo = comp.lo[c], hi = comp.hi[c];
+                if (lam > 0) {
+                    // G(u) = lam/2 (u - f)^2 on the box; G*(w) = its max over the box.
+                    const double f = b.f[c * n + i];
+                    const double us = std::clamp(f + w / lam, lo, hi);
+                    const double gs = w * us - 0.5 * lam * (us - f) * (us - f);
+                    const double gu = 0.5 * lam * (u - f) * (u - f);
+                    energy += gu;
+                    gap += gu + gs - u * w;
+                } else {
+                    // G = indicator of the box (the maximum principle): G*(w) = max(w lo, w hi).
+                    gap += w > 0 ? w * (hi - u) : w * (lo - u);
+                }
+            }
+        }
+        b.primal_energy[j] = energy;
+        b.primal_gap[j] = gap;
+    }
+
+    // Energy of the band and the primal-dual gap P(u) - D(p), summed in span order. The gap is
+    // a sum of Fenchel-Young terms of F at every node and of G at every variable, each >= 0,
+    // so it bounds P(u) - min P from above.
+    void Gap(bool parallel, double alpha, double* energy, double* gap) {
+        ForSpans(static_cast<int>(b.dual.size()), parallel, [&](int j) { DualGap(j, alpha); });
+        ForSpans(static_cast<int>(b.primal.size()), parallel, [&](int j) { PrimalGap(j); });
+        *energy = std::accumulate(b.dual_energy.begin(), b.dual_energy.end(), 0.0) +
+                  std::accumulate(b.primal_energy.begin(), b.primal_energy.end(), 0.0);
+        *gap = std::accumulate(b.dual_gap.begin(), b.dual_gap.end(), 0.0) +
+               std::accumulate(b.primal_gap.begin(), b.primal_gap.end(), 0.0);
+        *gap = std::max(0.0, *gap);
+    }
+
+    ComponentStats Solve(const TvInpaintOptions& o) {
+        const int nd = static_cast<int>(b.dual.size()), np = static_cast<int>(b.primal.size());
+        const bool parallel = b.size >= o.parallel_min_pixels;
+        const bool data = o.lambda > 0.f;
+        std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
+        ComponentStats st;
+        for (int it = 1; it <= o.max_iterations; ++it) {
+            ForSpans(nd, parallel, [&](int j) { DualSpan(j); });
+            const bool check = it % o.check_every == 0 || it == o.max_iterations;
+            float change = std::numeric_limits<float>::infinity();
+            if (check && o.change_tolerance > 0.f) {
+                ForSpans(np, parallel, [&](int j) {
+                    b.span_change[j] =
+                        data ? PrimalSpan<true, true>(j) : PrimalSpan<false, true>(j);
+                });
+                change =
+                    np > 0 ? *std::max_element(b.span_change.begin(), b.span_change.end()) : 0.f;
+            } else if (data) {
+                ForSpans(np, parallel, [&](int j) { PrimalSpan<true, false>(j); });
+            } else {
+                ForSpans(np, parallel, [&](int j) { PrimalSpan<false, false>(j); });
+            }
+            st.iterations = it;
+            if (!check) continue;
+            Gap(parallel, o.huber_alpha, &st.energy, &st.gap);
+            if ((o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
+                change < o.change_tolerance) {
+                st.converged = true;
+                break;
+            }
+        }
+        return st;
+    }
+};
+
+// One-pixel hole (1 channel, hard constraint): E(t) = sum of g h_alpha(|z_k(t)|) over the three
+// nodes that touch the pixel is convex in t; bisection on a monotone selection of E'(t) in the
+// box finds the minimiser to double precision. No iteration of the primal-dual solver needed.
+float SolveSinglePixel(
+    const BandInputs& in, int y, int x, float alpha, float lo, float hi, double* energy) {
+    const cv::Mat& f = *in.image;
+    const int W = f.cols, H = f.rows;
+    auto val = [&](int yy, int xx) { return static_cast<double>(f.ptr<float>(yy)[xx]); };
+    auto wgt = [&](int yy, int xx) {
+        return in.weights && !in.weights->empty() ? static_cast<double>((*in.weights)(yy, xx))
+                                                  : 1.0;
+    };
+    struct Term {
+        double g, ax, ay, bx, by;  // z(t) = (ax + bx t, ay + by t)
+    };
+    Term terms[3];
+    int nt = 0;
+    const bool ex = x + 1 < W, ey = y + 1 < H;
+    terms[nt++] = {wgt(y, x), ex ? val(y, x + 1) : 0.0, ey ? val(y + 1, x) : 0.0, ex ? -1.0 : 0.0,
+                   ey ? -1.0 : 0.0};
+    if (x > 0) {
+        terms[nt++] = {wgt(y, x - 1), -val(y, x - 1), ey ? val(y + 1, x - 1) - val(y, x - 1) : 0.0,
+                       1.0, 0.0};
+    }
+    if (y > 0) {
+        terms[nt++] = {wgt(y - 1, x), ex ? val(y - 1, x + 1) - val(y - 1, x) : 0.0, -val(y - 1, x),
+                       0.0, 1.0};
+    }
+    auto deriv = [&](double t) {
+        double d = 0;
+        for (int k = 0; k < nt; ++k) {
+            const Term& q = terms[k];
+            const double zx = q.ax + q.bx * t, zy = q.ay + q.by * t;
+            const double r = std::sqrt(zx * zx + zy * zy);
+            if (r <= 0) continue;  // 0 lies in the subdifferential of this term
+            const double psi = alpha > 0 ? std::min(r / alpha, 1.0) : 1.0;
+            d += q.g * psi * (zx * q.bx + zy * q.by) / r;
+        }
+        return d;
+    };
+    double a = lo, c = hi;
+    for (int it = 0; it < 64 && a < c; ++it) {
+        const double m = 0.5 * (a + c);
+        if (m <= a || m >= c) break;
+        (deriv(m) > 0 ? c : a) = m;
+    }
+    const double t = 0.5 * (a + c);
+    double e = 0;
+    for (int k = 0; k < nt; ++k) {
+        const Term& q = terms[k];
+        const double zx = q.ax + q.bx * t, zy = q.ay + q.by * t;
+        e += q.g * Huber(std::sqrt(zx * zx + zy * zy), alpha);
+    }
+    *energy = e;
+    return static_cast<float>(t);
+}
+
+template <int C>
+ComponentStats SolveBand(const TvInpaintOptions& o, Band* band) {
+    dibr_internal::Finalize(o.step_scale, o.auto_step_factor, o.tau, o.sigma, o.huber_alpha,
+                            o.lambda, band);
+    return BandSolver<C>(*band).Solve(o);
+}
+
+}  // namespace
+
+struct TvInpainter::Scratch {
+    dibr_internal::Components components;
+    std::vector<Band> bands;                // one per batch, reused between calls
+    std::vector<std::vector<int>> batches;  // components per batch
+    std::vector<int> singles;               // one-pixel components solved directly
+    std::vector<ComponentStats> batch_stats, single_stats;
+};
+
+TvInpainter::TvInpainter(const TvInpaintOptions& options)
+    : options_(options), scratch_(std::make_unique<Scratch>()) {
+    options_.Validate();
+}
+TvInpainter::~TvInpainter() = default;
+TvInpainter::TvInpainter(TvInpainter&&) noexcept = default;
+TvInpainter& TvInpainter::operator=(TvInpainter&&) noexcept = default;
+
+namespace {
+
+// Checks the inputs; returns the number of unknown and known pixels.
+void ValidateInputs(const cv::Mat& image,
+                    const cv::Mat1b& known,
+                    const cv::Mat1f& weights,
+                    std::int64_t* holes,
+                    std::int64_t* knowns) {
+    VANTAGE_CHECK_ARG(!image.empty(), "TvInpainter: empty image");
+    VANTAGE_CHECK_ARG(image.depth() == CV_32F && image.channels() >= 1 && image.channels() <= 4,
+                      "TvInpainter: image type " << cv::typeToString(image.type())
+                                                 << ", need CV_32FC1..CV_32FC4");
+    VANTAGE_CHECK_ARG(known.size() == image.size(),
+                      "TvInpainter: known mask is " << known.cols << "x" << known.rows << ", image "
+                                                    << image.cols << "x" << image.rows);
+    VANTAGE_CHECK_ARG(weights.empty() || weights.size() == image.size(),
+                      "TvInpainter: weights are " << weights.cols << "x" << weights.rows
+                                                  << ", image " << image.cols << "x" << image.rows);
+    const int C = image.channels();
+    std::int64_t nh = 0;
+    for (int y = 0; y < image.rows; ++y) {
+        const float* v = image.ptr<float>(y);
+        const std::uint8_t* k = known[y];
+        bool ok = true;
+        int unknown = 0;
+        for (int x = 0; x < image.cols; ++x) {
+            unknown += k[x] == 0;
+            for (int c = 0; c < C; ++c) {
+                const float s = v[x * C + c];
+                ok &= (k[x] == 0) | ((s - s) == 0.f);  // s - s is NaN for NaN and inf
+            }
+        }
+        nh += unknown;
+        if (!ok) {
+            for (int x = 0; x < image.cols; ++x) {
+                for (int c = 0; c < C; ++c) {
+                    VANTAGE_CHECK_ARG(k[x] == 0 || std::isfinite(v[x * C + c]),
+                                      "TvInpainter: known pixel (u="
+                                          << x << ", v=" << y << ") channel " << c << " is "
+                                          << v[x * C + c] << "; known values must be finite");
+                }
+            }
+        }
+        if (!weights.empty()) {
+            const float* w = weights[y];
+            bool wok = true;
+            for (int x = 0; x < image.cols; ++x) wok &= w[x] >= 0.f && w[x] <= FLT_MAX;
+            if (!wok) {
+                for (int x = 0; x < image.cols; ++x) {
+                    VANTAGE_CHECK_ARG(
+                        w[x] >= 0.f && w[x] <= FLT_MAX,
+                        "TvInpainter: weight at (u=" << x << ", v=" << y << ") is " << w[x]
+                                                     << "; weights must be finite and >= 0");
+                }
+            }
+        }
+    }
+    *holes = nh;
+    *knowns = static_cast<std::int64_t>(image.total()) - nh;
+}
+
+}  // namespace
+
+TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
+                                     const cv::Mat1b& known,
+                                     const cv::Mat1f& weights) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const TvInpaintOptions& o = options_;
+    std::int64_t holes = 0, knowns = 0;
+    ValidateInputs(image, known, weights, &holes, &knowns);
+    TvInpaintResult res;
+    res.image = image.clone();
+    res.hole_pixels = holes;
+    auto finish = [&]() {
+        res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        return res;
+    };
+    if (holes == 0) {
+        res.converged = true;
+        return finish();
+    }
+    if (knowns == 0) {  // nothing to inpaint from: a defined result, reported
+        res.unfilled_pixels = holes;
+        return finish();
+    }
+    const int C = image.channels();
+    Scratch& s = *scratch_;
+    dibr_internal::FindComponents(known, o.lambda > 0.f ? o.data_ring_px : 0, &s.components);
+    const dibr_internal::Components& comps = s.components;
+    const int ncomp = static_cast<int>(comps.boxes.size());
+    const bool direct = o.direct_single_pixels && C == 1 && o.lambda <= 0.f;
+
+    // Batches of whole components in decreasing size: a large component is a batch of its
+    // own, small ones share one so that a pass iterates them together. Independent of threads.
+    s.batches.clear();
+    s.singles.clear();
+    std::int64_t open_area = 0;
+    for (const int c : comps.order) {
+        if (direct && comps.areas[c] == 1) {
+            s.singles.push_back(c);
+            continue;
+        }
+        if (open_area == 0) s.batches.emplace_back();
+        s.batches.back().push_back(c);
+        open_area += comps.areas[c];
+        if (open_area >= o.batch_variables) open_area = 0;
+    }
+    const int nbatch = static_cast<int>(s.batches.size());
+    if (static_cast<int>(s.bands.size()) < nbatch) s.bands.resize(nbatch);
+    s.batch_stats.assign(nbatch, ComponentStats());
+    s.single_stats.assign(s.singles.size(), ComponentStats());
+
+    BandInputs in;
+    in.image = &image;
+    in.known = &known;
+    in.weights = &weights;
+    in.labels = &comps.labels;
+    in.channels = C;
+    in.data_term = o.lambda > 0.f;
+    in.preconditioned = o.step_rule == TvStepRule::kPreconditioned;
+    const bool push_pull = o.warm_start == TvWarmStart::kPushPull;
+
+    // Batches are independent problems: any order, any thread; each writes only its own
+    // variables of res.image.
+    tbb::parallel_for(tbb::blocked_range<int>(0, nbatch, 1), [&](const tbb::blocked_range<int>& r) {
+        for (int bi = r.begin(); bi != r.end(); ++bi) {
+            Band& b = s.bands[bi];
+            ComponentStats& st = s.batch_stats[bi];
+            b.Clear();
+            for (const int c : s.batches[bi]) {
+                float constant[dibr_internal::kMaxChannels];
+                if (dibr_internal::AppendComponent(in, c + 1, comps.boxes[c], push_pull, &b,
+                                                   constant)) {
+                    continue;
+                }
+                // A constant boundary: the constant has energy 0, the minimum.
+                const cv::Rect& box = comps.boxes[c];
+                for (int y = box.y; y < box.y + box.height; ++y) {
+                    const int* lab = comps.labels[y];
+                    float* out = res.image.ptr<float>(y);
+                    for (int x = box.x; x < box.x + box.width; ++x) {
+                        if (lab[x] != c + 1) continue;
+                        for (int ch = 0; ch < C; ++ch) out[x * C + ch] = constant[ch];
+                    }
+                }
+                ++st.exact;
+                st.variables += comps.areas[c];
+            }
+            st.converged = true;
+            if (b.components.empty()) continue;
+            const int exact = st.exact;
+            const std::int64_t exact_vars = st.variables;
+            switch (C) {
+                case 1:
+                    st = SolveBand<1>(o, &b);
+                    break;
+                case 2:
+                    st = SolveBand<2>(o, &b);
+                    break;
+                case 3:
+                    st = SolveBand<3>(o, &b);
+                    break;
+                default:
+                    st = SolveBand<4>(o, &b);
+                    break;
+            }
+            st.exact = exact;
+            st.iterated_variables = b.num_variables();
+            st.variables = exact_vars + st.iterated_variables;
+            st.stored = b.size;
+            dibr_internal::WriteBack(b, &res.image);
+        }
+    });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.singles.size(), 64),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                          for (std::size_t j = r.begin(); j != r.end(); ++j) {
+                              const cv::Rect& box = comps.boxes[s.singles[j]];
+                              ComponentStats& st = s.single_stats[j];
+                              // Its 8 neighbours are known (or outside the image).
+                              float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+                              for (int yy = std::max(box.y - 1, 0);
+                                   yy <= std::min(box.y + 1, image.rows - 1); ++yy) {
+                                  for (int xx = std::max(box.x - 1, 0);
+                                       xx <= std::min(box.x + 1, image.cols - 1); ++xx) {
+                                      if (!known(yy, xx)) continue;
+                                      lo = std::min(lo, image.ptr<float>(yy)[xx]);
+                                      hi = std::max(hi, image.ptr<float>(yy)[xx]);
+                                  }
+                              }
+                              res.image.ptr<float>(box.y)[box.x] =
+                                  lo == hi ? lo
+                                           : SolveSinglePixel(in, box.y, box.x, o.huber_alpha, lo,
+                                                              hi, &st.energy);
+                              st.exact = 1;
+                              st.converged = true;
+                              st.variables = 1;
+                          }
+                      });
+
+    res.components = ncomp;
+    res.converged = true;
+    for (const auto* list : {&s.batch_stats, &s.single_stats}) {
+        for (const ComponentStats& st : *list) {
+            res.iterations = std::max(res.iterations, st.iterations);
+            res.pixel_iterations +=
+                static_cast<std::int64_t>(st.iterations) * st.iterated_variables;
+            res.energy += st.energy;
+            res.gap += st.gap;
+            res.converged = res.converged && st.converged;
+            res.exact_components += st.exact;
+            res.variable_pixels += st.variables;
+            res.band_pixels += st.stored;
+        }
+    }
+    res.relative_gap = res.energy > 0 ? res.gap / res.energy : 0.0;
+    return finish();
+}
+
+TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::Mat1f& weights) {
+    VANTAGE_CHECK_ARG(!depth_m.empty(), "TvInpainter::RestoreDepth: empty depth image");
+    cv::Mat1b known(depth_m.size());
+    for (int y = 0; y < depth_m.rows; ++y) {
+        const float* d = depth_m[y];
+        std::uint8_t* k = known[y];
+        bool ok = true;
+        for (int x = 0; x < depth_m.cols; ++x) {
+            ok &= (d[x] - d[x]) == 0.f;
+            k[x] = d[x] > 0.f ? 255 : 0;
+        }
+        if (!ok) {
+            for (int x = 0; x < depth_m.cols; ++x) {
+                VANTAGE_CHECK_ARG(std::isfinite(d[x]), "TvInpainter::RestoreDepth: depth at (u="
+                                                           << x << ", v=" << y << ") is " << d[x]
+                                                           << "; NaN and inf are never "
+                                                              "stored (0 = invalid)");
+            }
+        }
+    }
+    return Inpaint(depth_m, known, weights);
+}
+
+}  // namespace vantage

@@ -1,0 +1,133 @@
+#pragma once
+/// @file
+/// Image-weighted Huber-TV inpainting by the Chambolle-Pock primal-dual algorithm, solved only on
+/// the narrow band of the holes (thesis chapter 3, eqs. 3.1, 3.2, 3.16-3.19):
+///
+///   min_u  sum_x g(x) |grad u(x)|_alpha  [+ lambda/2 sum_{x in E} |u(x) - f(x)|^2]
+///   subject to u = f on the known pixels outside E,
+///
+/// where |z|_alpha is the Huber norm of the (channel-coupled, Frobenius) gradient: |z|^2/(2 alpha)
+/// for |z| <= alpha, |z| - alpha/2 beyond (alpha = 0 gives TV), grad uses forward differences
+/// with Neumann boundaries and div = -grad^T backward differences, so <grad u, p> = -<u, div p>
+/// holds exactly. E is empty in the thesis's hard-constraint mode (lambda = 0); with lambda > 0
+/// it is the ring of known pixels within data_ring_px of a hole (the thesis's extended domain).
+///
+/// Only the holes and the pixels their gradients touch are iterated: the holes are split into
+/// 8-connected components (independent problems), each indexed once as row spans of
+/// structure-of-arrays storage and solved in parallel (TBB); a component whose boundary is
+/// constant is filled exactly, a one-pixel hole is minimised directly (1-D convex problem), and
+/// the others start from a push-pull fill.
+
+#include <cstdint>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "datasets/types.h"
+
+namespace vantage {
+
+/// How the primal and dual step sizes are chosen.
+enum class TvStepRule {
+    kPreconditioned,  // diagonal preconditioning (Pock-Chambolle 2011, alpha = 1), per pixel from g
+    kScalar,          // constant tau, sigma with tau * sigma * L^2 < 1, L^2 = 8 (CP 2011, Alg. 1)
+};
+
+/// How the unknown pixels are initialised.
+enum class TvWarmStart {
+    kPushPull,  // push-pull pyramid interpolation of the known pixels (Gortler et al. 1996)
+    kMean,      // the mean of the component's boundary values (a cold start)
+};
+
+/// "preconditioned" / "scalar", "push-pull" / "mean".
+std::string ToString(TvStepRule rule);
+std::string ToString(TvWarmStart warm_start);
+
+/// Options of TvInpainter. Units: "u" is the unit of the image values (metres for depth).
+struct TvInpaintOptions {
+    float huber_alpha = 0.f;  // Huber transition of |grad u|, u per pixel, >= 0 (0 = TV)
+    float lambda = 0.f;       // data weight on the ring E, 1 / u, >= 0 (0 = hard constraint)
+    int data_ring_px = 2;     // width of E when lambda > 0 (Chebyshev distance), px, [1, 64]
+    TvStepRule step_rule = TvStepRule::kPreconditioned;
+    float tau = 0.35f;              // kScalar primal step (times step_scale), > 0
+    float sigma = 0.35f;            // kScalar dual step (divided by step_scale), > 0;
+                                    // tau * sigma * 8 < 1
+    float step_scale = 0.f;         // primal / dual step ratio, u, >= 0: it makes the iteration
+                                    // equivariant to scaling u. 0 = automatic per component:
+                                    // auto_step_factor x the range of its boundary values
+    float auto_step_factor = 0.3f;  // see step_scale, > 0
+    int max_iterations = 400;       // per component, > 0
+    float gap_tolerance = 1e-3f;    // stop when the relative primal-dual gap (gap / energy) of a
+                                    // component falls below this, >= 0 (0 = off)
+    float change_tolerance = 0.f;   // or when max |u^{k+1} - u^k| falls below this, u, >= 0
+                                    // (0 = off)
+    int check_every = 10;           // iterations between stopping tests (one extra pass), > 0
+    TvWarmStart warm_start = TvWarmStart::kPushPull;
+    bool direct_single_pixels = true;  // solve one-pixel holes directly (1 channel, lambda = 0)
+    int batch_variables = 2048;        // small components are solved together in batches of about
+                                       // this many variables (one storage, one pass), > 0
+    int parallel_min_pixels = 16384;   // batches with at least this many stored pixels run
+                                       // their loops in parallel over spans, > 0
+
+    /// @throws vantage::InvalidArgument naming the field, its value and the violated range.
+    void Validate() const;
+};
+
+/// What one inpainting call did. energy and gap are over the terms that depend on the unknowns
+/// (the band), summed over components in a fixed order: they do not depend on the thread count.
+struct TvInpaintResult {
+    cv::Mat image;                      // CV_32FC(C): the input with the holes (and E) filled
+    int iterations = 0;                 // largest iteration count over the components
+    std::int64_t pixel_iterations = 0;  // sum over components of iterations x variables
+    double energy = 0;                  // primal energy of the band
+    double gap = 0;                     // primal-dual gap (>= 0; 0 for components solved exactly)
+    double relative_gap = 0;            // gap / energy (0 when energy is 0)
+    bool converged = false;             // every component met a stopping tolerance (or was exact)
+    int components = 0;                 // connected components of unknown pixels
+    int exact_components = 0;          // of those, solved without iterating (constant or one pixel)
+    std::int64_t hole_pixels = 0;      // unknown pixels
+    std::int64_t variable_pixels = 0;  // hole pixels + E
+    std::int64_t band_pixels = 0;      // pixels stored for the band (variables + their ring)
+    std::int64_t unfilled_pixels = 0;  // unknown pixels left as they were (no known pixel at
+                                       // all in the image)
+    double seconds = 0;                // wall time of the call
+};
+
+/// Huber-TV inpainting with scratch buffers reused between calls. Not thread-safe on one object
+/// (the calls themselves run in parallel with TBB); results do not depend on the thread count.
+class TvInpainter {
+   public:
+    /// @throws vantage::InvalidArgument if options.Validate() throws.
+    explicit TvInpainter(const TvInpaintOptions& options = {});
+    ~TvInpainter();
+    TvInpainter(const TvInpainter&) = delete;
+    TvInpainter& operator=(const TvInpainter&) = delete;
+    TvInpainter(TvInpainter&&) noexcept;
+    TvInpainter& operator=(TvInpainter&&) noexcept;
+
+    /// Inpaints the unknown pixels of a 1- to 4-channel float image, channels coupled.
+    /// @param image   CV_32FC1..CV_32FC4; values of unknown pixels are ignored.
+    /// @param known   CV_8UC1, same size; nonzero = known.
+    /// @param weights CV_32FC1, same size, finite and >= 0 (g of the thesis's eq. 3.16, per
+    ///                pixel: the weight of the forward-difference gradient at that pixel), or
+    ///                empty for g = 1.
+    /// @throws vantage::InvalidArgument on a type or size mismatch, a non-finite known value or
+    ///         a non-finite or negative weight (the message names the first such pixel).
+    TvInpaintResult Inpaint(const cv::Mat& image,
+                            const cv::Mat1b& known,
+                            const cv::Mat1f& weights = cv::Mat1f());
+
+    /// Restores a depth map: pixels with depth <= 0 are the holes (STYLE: 0 = invalid).
+    /// result.image is CV_32FC1 in metres; an image without a known pixel is returned as is.
+    /// @throws vantage::InvalidArgument if depth holds NaN or inf, or as Inpaint for weights.
+    TvInpaintResult RestoreDepth(const DepthImage& depth_m, const cv::Mat1f& weights = cv::Mat1f());
+
+    const TvInpaintOptions& options() const { return options_; }
+
+   private:
+    struct Scratch;
+    TvInpaintOptions options_;
+    std::unique_ptr<Scratch> scratch_;
+};
+
+}  // namespace vantage

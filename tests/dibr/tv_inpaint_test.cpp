@@ -1,0 +1,537 @@
+#include "dibr/tv_inpaint.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <iostream>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "dibr/edge_weights.h"
+#include "dibr/internal/band.h"
+#include "dibr/internal/components.h"
+#include "tests/dibr/reference_tv.h"
+
+namespace vantage {
+namespace {
+
+// Random smooth-ish image with a few steps, and a random hole mask of ~frac.
+cv::Mat1f RandomImage(int w, int h, std::mt19937* rng, float scale = 1.f) {
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    cv::Mat1f f(h, w);
+    const float a = u(*rng), b = u(*rng), c = u(*rng);
+    for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+            f(y, x) = scale * (a * x / w + b * y / h + (x > w / 2 ? c : 0.f) + 0.05f * u(*rng));
+        }
+    }
+    return f;
+}
+
+cv::Mat1b RandomHoles(int w, int h, std::mt19937* rng, int blobs = 4) {
+    std::uniform_int_distribution<int> px(0, w - 1), py(0, h - 1), r(1, 4);
+    cv::Mat1b hole = cv::Mat1b::zeros(h, w);
+    for (int k = 0; k < blobs; ++k) cv::circle(hole, {px(*rng), py(*rng)}, r(*rng), 255, -1);
+    for (int k = 0; k < 3; ++k) hole(py(*rng), px(*rng)) = 255;  // single pixels
+    return hole;
+}
+
+TvInpaintOptions Tight(float alpha = 0.f) {
+    TvInpaintOptions o;
+    o.huber_alpha = alpha;
+    o.max_iterations = 20000;
+    o.gap_tolerance = 1e-7f;
+    return o;
+}
+
+double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) { return cv::norm(a, b, cv::NORM_INF); }
+
+TEST(TvOperators, ReferenceGradientAndDivergenceAreAdjoint) {
+    std::mt19937 rng(1);
+    std::normal_distribution<float> n;
+    for (int trial = 0; trial < 5; ++trial) {
+        cv::Mat1f u(17, 23), px(17, 23), py(17, 23);
+        for (auto* m : {&u, &px, &py}) {
+            for (float& v : *m) v = n(rng);
+        }
+        cv::Mat1f gx, gy;
+        testing::ReferenceGradient(u, &gx, &gy);
+        px.col(22) = 0.f;  // no x difference leaves the image
+        py.row(16) = 0.f;
+        const double lhs = gx.dot(px) + gy.dot(py);
+        const double rhs = -u.dot(testing::ReferenceDivergence(px, py));
+        EXPECT_NEAR(lhs, rhs, 1e-4 * (std::abs(lhs) + 1));
+    }
+}
+
+TEST(TvOperators, BandGradientAndDivergenceAreAdjoint) {
+    std::mt19937 rng(2);
+    std::normal_distribution<float> n;
+    for (int trial = 0; trial < 5; ++trial) {
+        const cv::Mat1f f = RandomImage(40, 30, &rng);
+        cv::Mat1b hole = RandomHoles(40, 30, &rng, 6);
+        hole(0, 0) = hole(29, 39) = hole(15, 0) = hole(0, 20) = 255;  // image borders
+        const cv::Mat1b known = hole == 0;
+        dibr_internal::Components comps;
+        dibr_internal::FindComponents(known, 0, &comps);
+        dibr_internal::BandInputs in;
+        in.image = &f;
+        in.known = &known;
+        in.labels = &comps.labels;
+        dibr_internal::Band band;
+        float constant[4];
+        for (std::size_t c = 0; c < comps.boxes.size(); ++c) {
+            dibr_internal::AppendComponent(in, static_cast<int>(c) + 1, comps.boxes[c], true, &band,
+                                           constant);
+        }
+        dibr_internal::Finalize(0.f, 0.3f, 0.35f, 0.35f, 0.f, 0.f, &band);
+        const int s = band.size;
+        std::vector<float> u(s, 0.f), px(s, 0.f), py(s, 0.f), gx(s), gy(s), div(s);
+        for (int i = 0; i < s; ++i) {
+            if (band.var[i]) u[i] = n(rng);  // A acts on the variables only
+        }
+        for (const auto& sp : band.dual) {
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                if (band.edge[i] & 1) px[i] = n(rng);
+                if (band.edge[i] & 2) py[i] = n(rng);
+            }
+        }
+        dibr_internal::BandGradient(band, u.data(), gx.data(), gy.data());
+        dibr_internal::BandDivergence(band, px.data(), py.data(), div.data());
+        double lhs = 0, rhs = 0;
+        for (int i = 0; i < s; ++i) {
+            lhs += double(gx[i]) * px[i] + double(gy[i]) * py[i];
+            if (band.var[i]) rhs -= double(u[i]) * div[i];
+        }
+        EXPECT_NEAR(lhs, rhs, 1e-4 * (std::abs(lhs) + 1));
+    }
+}
+
+TEST(TvInpaint, ImageWithoutHolesIsReturnedAsIs) {
+    std::mt19937 rng(3);
+    const cv::Mat1f f = RandomImage(32, 24, &rng);
+    TvInpainter tv;
+    const TvInpaintResult r = tv.Inpaint(f, cv::Mat1b(24, 32, 255));
+    EXPECT_EQ(r.components, 0);
+    EXPECT_EQ(r.iterations, 0);
+    EXPECT_TRUE(r.converged);
+    EXPECT_EQ(MaxAbsDiff(r.image, f), 0.0);
+}
+
+TEST(TvInpaint, ConstantImageUnchangedExactly) {
+    cv::Mat1f f(30, 40, 2.5f);
+    std::mt19937 rng(4);
+    const cv::Mat1b hole = RandomHoles(40, 30, &rng, 5);
+    cv::Mat1f in = f.clone();
+    in.setTo(0.f, hole);
+    for (float alpha : {0.f, 0.05f}) {
+        TvInpainter tv(Tight(alpha));
+        const TvInpaintResult r = tv.Inpaint(in, hole == 0);
+        EXPECT_EQ(MaxAbsDiff(r.image, f), 0.0);
+        EXPECT_EQ(r.energy, 0.0);
+        EXPECT_TRUE(r.converged);
+        EXPECT_EQ(r.exact_components, r.components);  // constant boundaries need no iteration
+    }
+}
+
+TEST(TvInpaint, KnownPixelsUnchangedBitForBit) {
+    std::mt19937 rng(5);
+    const cv::Mat1f f = RandomImage(48, 36, &rng);
+    const cv::Mat1b hole = RandomHoles(48, 36, &rng, 8);
+    TvInpainter tv(Tight(0.02f));
+    const TvInpaintResult r = tv.Inpaint(f, hole == 0);
+    const cv::Mat1f out = r.image;
+    for (int y = 0; y < f.rows; ++y) {
+        for (int x = 0; x < f.cols; ++x) {
+            if (!hole(y, x)) {
+                ASSERT_EQ(out(y, x), f(y, x)) << x << "," << y;
+            }
+        }
+    }
+}
+
+TEST(TvInpaint, AddingAConstantAddsIt) {
+    std::mt19937 rng(6);
+    const cv::Mat1f f = RandomImage(40, 30, &rng);
+    const cv::Mat1b hole = RandomHoles(40, 30, &rng, 6);
+    TvInpaintOptions o = Tight(0.02f);
+    TvInpainter tv(o);
+    const cv::Mat1f a = tv.Inpaint(f, hole == 0).image;
+    const cv::Mat1f f2 = f + 3.f;
+    const cv::Mat1f b = tv.Inpaint(f2, hole == 0).image;
+    EXPECT_LT(MaxAbsDiff(b - 3.f, a), 1e-4);
+}
+
+TEST(TvInpaint, NarrowBandEqualsFullImageOracle) {
+    for (int seed = 0; seed < 3; ++seed) {
+        std::mt19937 rng(100 + seed);
+        const cv::Mat1f f = RandomImage(28, 20, &rng);
+        const cv::Mat1b hole = RandomHoles(28, 20, &rng, 3);
+        cv::Mat1f g(f.size());
+        std::uniform_real_distribution<float> ug(0.2f, 1.f);
+        for (float& v : g) v = ug(rng);
+        testing::ReferenceTvProblem pr;
+        pr.f = {f};
+        pr.known = hole == 0;
+        pr.g = g;
+        pr.alpha = 0.05f;
+        const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+        for (TvStepRule rule : {TvStepRule::kPreconditioned, TvStepRule::kScalar}) {
+            TvInpaintOptions o = Tight(pr.alpha);
+            o.step_rule = rule;
+            o.gap_tolerance = 3e-5f;  // float iterates level off at ~1e-5 with these weights
+            o.max_iterations = 50000;
+            TvInpainter tv(o);
+            const TvInpaintResult r = tv.Inpaint(f, pr.known, g);
+            EXPECT_TRUE(r.converged)
+                << "relative gap " << r.relative_gap << " after " << r.iterations;
+            EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4) << "seed " << seed << " " << ToString(rule);
+        }
+    }
+}
+
+TEST(TvInpaint, ColourCoupledChannelsEqualFullImageOracle) {
+    std::mt19937 rng(7);
+    std::vector<cv::Mat1f> ch = {RandomImage(24, 18, &rng), RandomImage(24, 18, &rng),
+                                 RandomImage(24, 18, &rng)};
+    const cv::Mat1b hole = RandomHoles(24, 18, &rng, 3);
+    cv::Mat3f img;
+    cv::merge(ch, img);
+    testing::ReferenceTvProblem pr;
+    pr.f = ch;
+    pr.known = hole == 0;
+    pr.alpha = 0.05f;
+    const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f);
+    TvInpaintOptions o = Tight(pr.alpha);
+    o.gap_tolerance = 1e-6f;  // float iterates reach ~1e-7
+    o.max_iterations = 50000;
+    TvInpainter tv(o);
+    const TvInpaintResult r = tv.Inpaint(img, pr.known);
+    ASSERT_EQ(r.image.type(), CV_32FC3);
+    std::vector<cv::Mat1f> out;
+    cv::split(r.image, out);
+    for (int c = 0; c < 3; ++c) EXPECT_LT(MaxAbsDiff(out[c], ref[c]), 1e-4) << "channel " << c;
+}
+
+TEST(TvInpaint, DataTermEqualsFullImageOracle) {
+    std::mt19937 rng(8);
+    const cv::Mat1f f = RandomImage(24, 18, &rng);
+    const cv::Mat1b hole = RandomHoles(24, 18, &rng, 2);
+    testing::ReferenceTvProblem pr;
+    pr.f = {f};
+    pr.known = hole == 0;
+    pr.alpha = 0.05f;
+    pr.lambda = 20.f;
+    pr.ring = 2;
+    const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+    TvInpaintOptions o = Tight(pr.alpha);
+    o.lambda = pr.lambda;
+    o.data_ring_px = pr.ring;
+    o.gap_tolerance = 1e-6f;  // float iterates reach ~1e-7
+    o.max_iterations = 50000;
+    TvInpainter tv(o);
+    const TvInpaintResult r = tv.Inpaint(f, pr.known);
+    EXPECT_TRUE(r.converged);
+    EXPECT_GT(r.variable_pixels, r.hole_pixels);  // the ring E is variable too
+    EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
+}
+
+TEST(TvInpaint, SinglePixelHoleSolvedDirectlyEqualsOracle) {
+    std::mt19937 rng(9);
+    const cv::Mat1f f = RandomImage(16, 12, &rng);
+    cv::Mat1b hole = cv::Mat1b::zeros(12, 16);
+    hole(5, 7) = hole(0, 0) = hole(11, 15) = hole(3, 12) = 255;
+    testing::ReferenceTvProblem pr;
+    pr.f = {f};
+    pr.known = hole == 0;
+    pr.alpha = 0.05f;
+    const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 20000, 0.35f, 0.35f)[0];
+    TvInpainter tv(Tight(pr.alpha));
+    const TvInpaintResult r = tv.Inpaint(f, pr.known);
+    EXPECT_EQ(r.exact_components, 4);
+    EXPECT_EQ(r.iterations, 0);
+    EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
+}
+
+// A foreground block whose corner lies inside the hole: its depth and colour edges turn by 90
+// degrees there. Unweighted TV joins the edge's two entry points by the shortest cut (it clips
+// the corner); weighted by the colour edges, the cut follows the colour.
+struct StepScene {
+    cv::Mat1f depth_gt, depth_in;
+    ColorImage color;
+    cv::Mat1b hole;
+};
+StepScene MakeStep() {
+    StepScene s;
+    const int w = 40, h = 30;
+    s.depth_gt.create(h, w);
+    s.color.create(h, w);
+    for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+            const bool fg = x < 20 && y < 15;
+            s.depth_gt(y, x) = fg ? 1.f : 3.f;
+            s.color(y, x) = fg ? cv::Vec3b(200, 60, 40) : cv::Vec3b(40, 90, 210);
+        }
+    }
+    s.hole = cv::Mat1b::zeros(h, w);
+    cv::rectangle(s.hole, cv::Rect(11, 7, 16, 15), 255, -1);
+    s.depth_in = s.depth_gt.clone();
+    s.depth_in.setTo(0.f, s.hole);
+    return s;
+}
+
+TEST(TvInpaint, StepEdgeFollowsTheColourEdgeWhenWeighted) {
+    const StepScene s = MakeStep();
+    TvInpainter tv(Tight(0.f));
+    const cv::Mat1f weighted = tv.RestoreDepth(s.depth_in, ComputeEdgeWeights(s.color)).image;
+    const cv::Mat1f plain = tv.RestoreDepth(s.depth_in).image;
+    int wrong_weighted = 0, wrong_plain = 0;
+    for (int y = 0; y < s.hole.rows; ++y) {
+        for (int x = 0; x < s.hole.cols; ++x) {
+            if (!s.hole(y, x)) continue;
+            if (x == 19 && y == 14) {
+                // The corner pixel itself: both of its differences cross the colour edge and
+                // the isotropic norm rounds the corner, so it lands between the two depths.
+                EXPECT_GT(weighted(y, x), 1.f);
+                EXPECT_LT(weighted(y, x), 3.f);
+                continue;
+            }
+            wrong_weighted += std::abs(weighted(y, x) - s.depth_gt(y, x)) > 0.05f;
+            wrong_plain += std::abs(plain(y, x) - s.depth_gt(y, x)) > 0.05f;
+        }
+    }
+    EXPECT_EQ(wrong_weighted, 0);  // the edge sits on the colour edge
+    EXPECT_GT(wrong_plain, 10);    // unweighted: the shortest cut clips the corner
+}
+
+// Staircasing on a noisy slanted plane: inside the hole and the data ring E, the fraction of
+// pixels whose forward-difference gradient is (nearly) zero although the true slope is
+// 0.022 m / px. TV denoising is known to produce such plateaus; Huber does not.
+// Mean |second difference| (x and y) in the region: 0 for the plane, large at staircase kinks.
+double Kinks(const cv::Mat1f& u, const cv::Mat1b& region) {
+    double s = 0;
+    int n = 0;
+    for (int y = 1; y + 1 < u.rows; ++y) {
+        for (int x = 1; x + 1 < u.cols; ++x) {
+            if (!region(y, x)) continue;
+            s += std::abs(u(y, x + 1) - 2 * u(y, x) + u(y, x - 1)) +
+                 std::abs(u(y + 1, x) - 2 * u(y, x) + u(y - 1, x));
+            ++n;
+        }
+    }
+    return s / n;
+}
+
+double FlatFraction(const cv::Mat1f& u, const cv::Mat1b& region) {
+    int flat = 0, n = 0;
+    for (int y = 0; y + 1 < u.rows; ++y) {
+        for (int x = 0; x + 1 < u.cols; ++x) {
+            if (!region(y, x)) continue;
+            const float gx = u(y, x + 1) - u(y, x), gy = u(y + 1, x) - u(y, x);
+            flat += std::sqrt(gx * gx + gy * gy) < 2e-3f;
+            ++n;
+        }
+    }
+    return double(flat) / n;
+}
+
+TEST(TvInpaint, HuberReducesStaircasingAgainstTv) {
+    std::mt19937 rng(14);
+    std::normal_distribution<float> noise(0.f, 0.01f);
+    cv::Mat1f ramp(48, 64), in(48, 64);
+    for (int y = 0; y < 48; ++y) {
+        for (int x = 0; x < 64; ++x) {
+            ramp(y, x) = 1.f + 0.02f * x + 0.01f * y;
+            in(y, x) = ramp(y, x) + noise(rng);
+        }
+    }
+    cv::Mat1b hole = cv::Mat1b::zeros(48, 64);
+    cv::circle(hole, {32, 24}, 8, 255, -1);
+    in.setTo(0.f, hole);
+    cv::Mat1b region;
+    cv::dilate(hole, region, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(17, 17)));
+    TvInpaintOptions o = Tight(0.f);
+    o.lambda = 30.f;  // denoise the ring E (8 px) around the hole
+    o.data_ring_px = 8;
+    o.gap_tolerance = 1e-6f;
+    const cv::Mat1f a = TvInpainter(o).RestoreDepth(in).image;
+    o.huber_alpha = 0.05f;  // above the slope: quadratic there
+    const cv::Mat1f b = TvInpainter(o).RestoreDepth(in).image;
+    const double flat_tv = FlatFraction(a, region), flat_huber = FlatFraction(b, region);
+    const double rmse_tv =
+        cv::norm(a, ramp, cv::NORM_L2, region) / std::sqrt(cv::countNonZero(region));
+    const double rmse_huber =
+        cv::norm(b, ramp, cv::NORM_L2, region) / std::sqrt(cv::countNonZero(region));
+    RecordProperty("flat_fraction_tv", std::to_string(flat_tv));
+    RecordProperty("flat_fraction_huber", std::to_string(flat_huber));
+    RecordProperty("rmse_tv_m", std::to_string(rmse_tv));
+    RecordProperty("rmse_huber_m", std::to_string(rmse_huber));
+    const double kinks_tv = Kinks(a, region), kinks_huber = Kinks(b, region);
+    RecordProperty("kinks_tv_m", std::to_string(kinks_tv));
+    RecordProperty("kinks_huber_m", std::to_string(kinks_huber));
+    std::cout << "kinks TV " << kinks_tv << " Huber " << kinks_huber << "; ";
+    std::cout << "flat fraction TV " << flat_tv << " Huber " << flat_huber << "; RMSE TV "
+              << rmse_tv << " m, Huber " << rmse_huber << " m\n";
+    // Measured here: kinks 13.5 mm (TV) vs 8.1 mm (Huber), RMSE 4.6 vs 3.4 mm.
+    EXPECT_LT(kinks_huber, 0.8 * kinks_tv);
+    EXPECT_LE(flat_huber, flat_tv);
+    EXPECT_LT(rmse_huber, rmse_tv);
+}
+
+TEST(TvInpaint, AllUnknownIsADefinedResult) {
+    TvInpainter tv;
+    const cv::Mat1f f(10, 12, 0.f);
+    const TvInpaintResult r = tv.Inpaint(f, cv::Mat1b::zeros(10, 12));
+    EXPECT_EQ(r.unfilled_pixels, 120);
+    EXPECT_FALSE(r.converged);
+    EXPECT_EQ(MaxAbsDiff(r.image, f), 0.0);
+    EXPECT_TRUE(cv::checkRange(r.image));
+}
+
+TEST(TvInpaint, SingleKnownPixelFillsEverything) {
+    cv::Mat1f f(10, 12, 0.f);
+    f(4, 5) = 1.75f;
+    TvInpainter tv;
+    const TvInpaintResult r = tv.RestoreDepth(f);
+    EXPECT_EQ(MaxAbsDiff(r.image, cv::Mat1f(10, 12, 1.75f)), 0.0);
+    EXPECT_TRUE(r.converged);
+}
+
+TEST(TvInpaint, FarDepthsStayAccurate) {
+    std::mt19937 rng(10);
+    const cv::Mat1f f = RandomImage(32, 24, &rng);
+    const cv::Mat1b hole = RandomHoles(32, 24, &rng, 4);
+    TvInpainter tv(Tight(0.02f));
+    const cv::Mat1f near = tv.Inpaint(f, hole == 0).image;
+    const cv::Mat1f far_in = f + 1e4f;  // 10 km: float spacing ~1 mm
+    TvInpainter tv_far(Tight(0.02f));
+    const TvInpaintResult r = tv_far.Inpaint(far_in, hole == 0);
+    EXPECT_TRUE(cv::checkRange(r.image));
+    EXPECT_LT(MaxAbsDiff(cv::Mat1f(r.image) - 1e4f, near), 5e-3);  // a few float ulps at 1e4
+}
+
+TEST(TvInpaint, WeightsOfExactlyZeroAndOne) {
+    std::mt19937 rng(11);
+    const cv::Mat1f f = RandomImage(32, 24, &rng);
+    const cv::Mat1b hole = RandomHoles(32, 24, &rng, 6);
+    cv::Mat1f g(f.size());
+    std::bernoulli_distribution b(0.5);
+    for (float& v : g) v = b(rng) ? 1.f : 0.f;
+    for (TvStepRule rule : {TvStepRule::kPreconditioned, TvStepRule::kScalar}) {
+        TvInpaintOptions o = Tight(0.02f);
+        o.step_rule = rule;
+        o.max_iterations = 2000;
+        TvInpainter tv(o);
+        const TvInpaintResult r = tv.Inpaint(f, hole == 0, g);
+        double lo, hi, flo, fhi;
+        cv::minMaxLoc(r.image, &lo, &hi);
+        cv::minMaxLoc(f, &flo, &fhi);
+        EXPECT_TRUE(cv::checkRange(r.image));
+        EXPECT_GE(lo, flo);  // the maximum principle
+        EXPECT_LE(hi, fhi);
+        EXPECT_TRUE(std::isfinite(r.energy) && std::isfinite(r.gap));
+    }
+    TvInpainter tv;
+    const TvInpaintResult z = tv.Inpaint(f, hole == 0, cv::Mat1f::zeros(f.size()));
+    EXPECT_TRUE(cv::checkRange(z.image));
+    EXPECT_EQ(z.energy, 0.0);
+}
+
+TEST(TvInpaint, UnstableStepsAndBadOptionsRejected) {
+    TvInpaintOptions o;
+    o.tau = 0.5f;
+    o.sigma = 0.25f;  // tau sigma 8 = 1
+    EXPECT_THROW(TvInpainter{o}, InvalidArgument);
+    o.sigma = 0.3f;
+    EXPECT_THROW(TvInpainter{o}, InvalidArgument);
+    using Edit = void (*)(TvInpaintOptions&);
+    for (Edit bad :
+         std::initializer_list<Edit>{[](TvInpaintOptions& x) { x.huber_alpha = -1; },
+                                     [](TvInpaintOptions& x) { x.lambda = NAN; },
+                                     [](TvInpaintOptions& x) { x.max_iterations = 0; },
+                                     [](TvInpaintOptions& x) { x.check_every = 0; },
+                                     [](TvInpaintOptions& x) { x.data_ring_px = 0; },
+                                     [](TvInpaintOptions& x) { x.gap_tolerance = -1; }}) {
+        TvInpaintOptions b;
+        bad(b);
+        EXPECT_THROW(TvInpainter{b}, InvalidArgument);
+    }
+}
+
+TEST(TvInpaint, NanAndInfRejectedWithClearMessage) {
+    cv::Mat1f f(10, 12, 1.f);
+    f(3, 4) = NAN;
+    TvInpainter tv;
+    try {
+        tv.RestoreDepth(f);
+        FAIL() << "NaN accepted";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("(u=4, v=3)"), std::string::npos) << e.what();
+    }
+    f(3, 4) = INFINITY;
+    EXPECT_THROW(tv.Inpaint(f, cv::Mat1b(10, 12, 255)), InvalidArgument);
+    f(3, 4) = 1.f;
+    cv::Mat1f g(10, 12, 1.f);
+    g(2, 2) = NAN;
+    cv::Mat1b known(10, 12, 255);
+    known(5, 5) = 0;
+    EXPECT_THROW(tv.Inpaint(f, known, g), InvalidArgument);
+    g(2, 2) = -0.5f;
+    EXPECT_THROW(tv.Inpaint(f, known, g), InvalidArgument);
+    EXPECT_THROW(tv.Inpaint(cv::Mat1d(10, 12, 1.0), known), InvalidArgument);
+    EXPECT_THROW(tv.Inpaint(f, cv::Mat1b(5, 5, 255)), InvalidArgument);
+    f(3, 4) = NAN;  // an unknown pixel's value is ignored
+    known(3, 4) = 0;
+    EXPECT_NO_THROW(tv.Inpaint(f, known));
+}
+
+TEST(TvInpaint, OneAndTwoThreadsIdentical) {
+    std::mt19937 rng(12);
+    const cv::Mat1f f = RandomImage(160, 120, &rng);
+    const cv::Mat1b hole = RandomHoles(160, 120, &rng, 40);
+    cv::Mat1f g(f.size());
+    std::uniform_real_distribution<float> ug(0.f, 1.f);
+    for (float& v : g) v = ug(rng);
+    TvInpaintOptions o;
+    o.huber_alpha = 0.02f;
+    o.parallel_min_pixels = 64;  // exercise the span-parallel loops as well
+    o.batch_variables = 64;
+    TvInpaintResult r1, r2;
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+        r1 = TvInpainter(o).Inpaint(f, hole == 0, g);
+    }
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+        r2 = TvInpainter(o).Inpaint(f, hole == 0, g);
+    }
+    EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0);
+    EXPECT_EQ(r1.energy, r2.energy);
+    EXPECT_EQ(r1.gap, r2.gap);
+    EXPECT_EQ(r1.iterations, r2.iterations);
+}
+
+TEST(TvInpaint, ReportsTheGapAndStopsAtTheTolerance) {
+    std::mt19937 rng(13);
+    const cv::Mat1f f = RandomImage(64, 48, &rng);
+    const cv::Mat1b hole = RandomHoles(64, 48, &rng, 8);
+    TvInpaintOptions o;
+    o.huber_alpha = 0.02f;
+    o.gap_tolerance = 1e-3f;
+    o.max_iterations = 5000;
+    const TvInpaintResult r = TvInpainter(o).Inpaint(f, hole == 0);
+    EXPECT_TRUE(r.converged);
+    EXPECT_LE(r.relative_gap, 1e-3);
+    EXPECT_GE(r.gap, 0.0);
+    o.gap_tolerance = 0.f;
+    o.max_iterations = 3;
+    const TvInpaintResult s = TvInpainter(o).Inpaint(f, hole == 0);
+    EXPECT_EQ(s.iterations, 3);
+    EXPECT_FALSE(s.converged);
+    // Continuing lowers the energy towards the converged one (the gap bounds the distance).
+    EXPECT_GE(s.energy + 1e-9, r.energy - r.gap);
+}
+
+}  // namespace
+}  // namespace vantage
