@@ -40,6 +40,7 @@ vantage_add_test(NAME raycast_test
   SRCS
     raycast/tsdf_raycaster_test.cpp
     raycast/mesh_renderer_test.cpp
+    raycast/depth_protocols_test.cpp
   LIBS vantage::raycast vantage::fusion vantage::datasets TBB::tbb)
 
 vantage_add_test(NAME dibr_test

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "apps/commands.h"
 #include "apps/reconstruct_command.h"
@@ -116,6 +117,52 @@ TEST(Cli, ReconstructWritesMeshVolumeAndSummary) {
     ASSERT_TRUE(e.contains("result")) << e.dump();
     EXPECT_LT(e["result"]["accuracy_median_m"].get<double>(), 0.004);  // < 0.2 voxel
     EXPECT_GT(e["result"]["precision"].get<double>(), 0.99);
+}
+
+TEST(Cli, DepthWritesAlignedMapsIndexAndSummaryPerProtocol) {
+    testing::TempDir dir;
+    const std::string scene = dir.file("scene");
+    ASSERT_EQ(Vantage("synth --out " + scene + " --frames 12 --size 160x120").code, 0);
+    const std::string out = dir.file("depth");
+    const CliRun run = Vantage("depth " + scene + " --protocol all --out " + out +
+                               " --voxel-size 0.02 --quiet");
+    ASSERT_EQ(run.code, 0) << run.out;
+    for (const char* p : {"single", "integrated", "carved"}) {
+        EXPECT_NE(run.out.find(p), std::string::npos) << run.out;
+        const std::string d = out + "/" + p;
+        std::ifstream in(d + "/summary.json");
+        ASSERT_TRUE(in) << d;
+        const auto j = nlohmann::json::parse(in);
+        EXPECT_EQ(j["frames"].get<int>(), 4);  // 4 depth frames at 10 Hz over 12 colour frames
+        EXPECT_GT(j["completeness"]["mean"].get<double>(), 0.5);
+        ASSERT_TRUE(j["accuracy"].is_object());  // the scene has GT depth
+        EXPECT_LT(j["accuracy"]["median_abs_m"].get<double>(), 0.03);
+        // index.txt: "t colour_file depth_file", each depth PNG present and 16-bit.
+        std::ifstream idx(d + "/index.txt");
+        std::string line;
+        int rows = 0;
+        while (std::getline(idx, line)) {
+            if (line.empty() || line[0] == '#') continue;
+            std::istringstream is(line);
+            std::string t, rgb, depth;
+            is >> t >> rgb >> depth;
+            EXPECT_TRUE(std::filesystem::exists(rgb)) << rgb;
+            const cv::Mat m = cv::imread(d + "/" + depth, cv::IMREAD_UNCHANGED);
+            EXPECT_EQ(m.type(), CV_16UC1) << depth;
+            EXPECT_EQ(m.cols, 160);
+            ++rows;
+        }
+        EXPECT_EQ(rows, 4);
+    }
+    // One protocol writes straight into --out; --size changes the output camera.
+    const std::string small = dir.file("small");
+    ASSERT_EQ(Vantage("depth " + scene + " --protocol single --size 64x36 --max-frames 2 --out " + small).code, 0);
+    std::ifstream in(small + "/summary.json");
+    const auto j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["frames"].get<int>(), 2);
+    EXPECT_EQ(j["size"][0].get<int>(), 64);
+    EXPECT_EQ(Vantage("depth " + scene + " --protocol single --out " + small).code, 1);  // exists
+    EXPECT_EQ(Vantage("depth " + scene + " --protocol fused --out " + dir.file("x")).code, 2);
 }
 
 TEST(Cli, RunInfoValidatesArguments) {
