@@ -6,6 +6,7 @@ add_library(vantage_cli STATIC
   reconstruct_command.cpp
   eval_command.cpp
   depth_command.cpp
+  bench_raycast_command.cpp
   restore_command.cpp
   bench_restore_command.cpp
 )

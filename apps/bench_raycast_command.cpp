@@ -1,0 +1,312 @@
+// `vantage bench raycast`: the TSDF raycaster against the OSMesa mesh renderer and OpenVDB's
+// LevelSetRayIntersector on the same volume and poses, with accuracy against ground truth.
+#include <openvdb/tools/RayIntersector.h>
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include "apps/cli.h"
+#include "apps/depth_command.h"
+#include "apps/reconstruct_command.h"
+#include "datasets/image_io.h"
+#include "datasets/resample.h"
+#include "datasets/synthetic.h"
+#include "fusion/mesh.h"
+#include "raycast/mesh_renderer.h"
+#include "raycast/tsdf_raycaster.h"
+
+namespace vantage::apps {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+struct BenchRaycastArgs {
+    std::string dataset;  // "" = the built-in scene, written to out_dir/scene
+    ReaderOptions reader;
+    std::string out_dir = "out/bench/raycast";
+    double voxel_size_m = 0.01;
+    int max_fused = 0;          // depth frames fused, 0 = all
+    int poses = 10;             // colour poses rendered
+    int repeats = 3;            // renders per pose and engine (the median is kept)
+    int width = 0, height = 0;  // --size
+    int peer_poses = 2;         // poses for the slow OpenVDB intersector
+};
+
+double Median(std::vector<double> v) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+double P90(std::vector<double> v) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, static_cast<std::size_t>(0.9 * v.size()))];
+}
+double MsSince(Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// OpenVDB's level-set intersector, one world-space ray per pixel, rows in parallel.
+DepthImage OpenVdbRaycast(const TsdfVolume& v, const PinholeIntrinsics& K, const Pose& pose) {
+    DepthImage out(K.height, K.width, 0.f);
+    const Pose cam_from_world = pose.inverse();
+    tbb::parallel_for(tbb::blocked_range<int>(0, K.height), [&](const tbb::blocked_range<int>& r) {
+        openvdb::tools::LevelSetRayIntersector<openvdb::FloatGrid> lsri(v.tsdf());
+        const Eigen::Vector3d o = pose.translation();
+        for (int y = r.begin(); y != r.end(); ++y) {
+            for (int x = 0; x < K.width; ++x) {
+                const Eigen::Vector3d d =
+                    pose.linear() * Eigen::Vector3d((x - K.cx) / K.fx, (y - K.cy) / K.fy, 1.0);
+                openvdb::math::Ray<double> ray(openvdb::Vec3d(o.x(), o.y(), o.z()),
+                                               openvdb::Vec3d(d.x(), d.y(), d.z()).unit());
+                openvdb::Vec3d hit;
+                if (lsri.intersectsWS(ray, hit)) {
+                    out(y, x) = static_cast<float>(
+                        (cam_from_world * Eigen::Vector3d(hit.x(), hit.y(), hit.z())).z());
+                }
+            }
+        }
+    });
+    return out;
+}
+
+nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
+    VANTAGE_CHECK_ARG(a.poses > 0 && a.repeats > 0 && a.max_fused >= 0 && a.peer_poses >= 0,
+                      "bench raycast: --poses, --repeats > 0, --frames, --peer-poses >= 0");
+    std::error_code ec;
+    fs::create_directories(a.out_dir, ec);
+    std::string dataset = a.dataset;
+    if (dataset.empty()) {
+        dataset = (fs::path(a.out_dir) / "scene").string();
+        if (!fs::exists(fs::path(dataset) / "rgb.txt"))
+            WriteSyntheticSequence(SynthOptions{}, dataset);
+    }
+    const Sequence seq = OpenSequence(dataset, a.reader);
+    FusionOptions fo;
+    fo.voxel_size_m = a.voxel_size_m;
+    TsdfVolume volume(fo);
+    std::size_t fused = 0;
+    for (std::size_t i = 0; i < seq.depth.size(); ++i) {
+        if (a.max_fused > 0 && fused == static_cast<std::size_t>(a.max_fused)) break;
+        const auto f = seq.LoadDepthFrame(i);
+        if (!f) continue;
+        volume.Integrate(*f);
+        ++fused;
+    }
+    VANTAGE_CHECK_ARG(fused > 0, "bench raycast: no depth frame with a pose in " << dataset);
+    const PinholeIntrinsics K =
+        a.width > 0 ? CropResize::To(seq.color_K.width, seq.color_K.height, a.width, a.height)
+                          .Apply(seq.color_K)
+                    : seq.color_K;
+    const CropResize crop =
+        CropResize::To(seq.color_K.width, seq.color_K.height, K.width, K.height);
+    // Poses: colour frames spread over the sequence.
+    std::vector<std::size_t> frames;
+    for (int k = 0; k < a.poses; ++k) {
+        const std::size_t i = seq.color.size() * (2 * k + 1) / (2 * a.poses);
+        if (seq.ColorPoseAt(seq.color[i].t)) frames.push_back(i);
+    }
+    VANTAGE_CHECK_ARG(!frames.empty(), "bench raycast: no colour frame has a pose");
+    std::map<Timestamp, std::size_t> gt_of;
+    for (std::size_t g = 0; g < seq.gt_depth.size(); ++g) gt_of[seq.gt_depth[g].t] = g;
+
+    nlohmann::json engines = nlohmann::json::array();
+    const auto accuracy = [&](const std::vector<DepthImage>& maps) -> nlohmann::json {
+        std::vector<double> med, complete;
+        for (std::size_t k = 0; k < maps.size(); ++k) {
+            complete.push_back(static_cast<double>(cv::countNonZero(maps[k])) / maps[k].total());
+            const auto g = gt_of.find(seq.color[frames[k]].t);
+            if (g == gt_of.end()) continue;
+            DepthImage gt = seq.ReadGtDepth(g->second);
+            if (K != seq.color_K) gt = crop.Apply(gt);
+            const DepthErrorStats e = CompareDepth(maps[k], gt);
+            if (e.compared > 0) med.push_back(e.median_abs_m);
+        }
+        nlohmann::json j = {{"completeness", Median(complete)}};
+        j["median_abs_error_m"] =
+            med.empty() ? nlohmann::json(nullptr) : nlohmann::json(Median(med));
+        return j;
+    };
+    std::vector<DepthImage> reference;  // the raycaster's maps (2 threads, coarse-to-fine)
+    for (const bool c2f : {true, false}) {
+        for (const int threads : {1, 2}) {
+            tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+            TsdfRaycaster caster(volume);
+            RaycastOptions ro;
+            ro.coarse_to_fine = c2f;
+            std::vector<double> ms;
+            std::vector<DepthImage> maps;
+            double steps = 0;
+            for (const std::size_t i : frames) {
+                const Pose pose = *seq.ColorPoseAt(seq.color[i].t);
+                std::vector<double> rep;
+                RaycastImage r;
+                for (int k = 0; k < a.repeats; ++k) {
+                    const auto t0 = Clock::now();
+                    r = caster.Render(K, pose, ro);
+                    rep.push_back(MsSince(t0));
+                }
+                ms.push_back(Median(rep));
+                steps += static_cast<double>(r.march_steps) / (K.width * K.height);
+                maps.push_back(r.depth);
+            }
+            nlohmann::json e = {
+                {"engine", std::string("vantage raycast") + (c2f ? "" : " (no coarse pass)")},
+                {"threads", threads},
+                {"ms_median", Median(ms)},
+                {"ms_p90", P90(ms)},
+                {"steps_per_pixel", steps / frames.size()}};
+            e.update(accuracy(maps));
+            engines.push_back(e);
+            if (c2f && threads == 2) reference = maps;
+        }
+    }
+    {  // OSMesa mesh renderer on the marching-cubes mesh.
+        const auto t0 = Clock::now();
+        const TriangleMesh mesh = ExtractMesh(volume);
+        const double mesh_ms = MsSince(t0);
+        MeshRenderer renderer;
+        renderer.SetMesh(mesh);
+        std::vector<double> ms, agree;
+        std::vector<DepthImage> maps;
+        for (std::size_t k = 0; k < frames.size(); ++k) {
+            const Pose pose = *seq.ColorPoseAt(seq.color[frames[k]].t);
+            std::vector<double> rep;
+            MeshRenderImage img;
+            for (int r = 0; r < a.repeats; ++r) {
+                MeshRenderOptions mo;
+                mo.color = false;
+                const auto t1 = Clock::now();
+                img = renderer.Render(K, pose, mo);
+                rep.push_back(MsSince(t1));
+            }
+            ms.push_back(Median(rep));
+            std::size_t both = 0, close = 0;
+            for (int y = 0; y < K.height; ++y) {
+                for (int x = 0; x < K.width; ++x) {
+                    const float p = img.depth(y, x), q = reference[k](y, x);
+                    if (p > 0 && q > 0) {
+                        ++both;
+                        close += std::abs(p - q) <= 0.5 * a.voxel_size_m;
+                    }
+                }
+            }
+            agree.push_back(both ? static_cast<double>(close) / both : 0.0);
+            maps.push_back(img.depth);
+        }
+        nlohmann::json e = {{"engine", "OSMesa mesh renderer (" + renderer.RendererName() + ")"},
+                            {"threads", "llvmpipe"},
+                            {"ms_median", Median(ms)},
+                            {"ms_p90", P90(ms)},
+                            {"mesh_extract_ms", mesh_ms},
+                            {"triangles", mesh.triangles.size()},
+                            {"agreement_with_raycast_half_voxel", Median(agree)}};
+        e.update(accuracy(maps));
+        engines.push_back(e);
+    }
+    if (a.peer_poses > 0) {  // OpenVDB's LevelSetRayIntersector (slow: a few poses)
+        std::vector<double> ms;
+        std::vector<DepthImage> maps;
+        const std::size_t n = std::min<std::size_t>(frames.size(), a.peer_poses);
+        for (std::size_t k = 0; k < n; ++k) {
+            const auto t0 = Clock::now();
+            maps.push_back(OpenVdbRaycast(volume, K, *seq.ColorPoseAt(seq.color[frames[k]].t)));
+            ms.push_back(MsSince(t0));
+        }
+        nlohmann::json e = {{"engine", "OpenVDB LevelSetRayIntersector"},
+                            {"threads", 2},
+                            {"ms_median", Median(ms)},
+                            {"ms_p90", P90(ms)},
+                            {"poses", n}};
+        std::vector<std::size_t> keep(frames.begin(), frames.begin() + n);
+        std::swap(frames, keep);
+        e.update(accuracy(maps));
+        std::swap(frames, keep);
+        engines.push_back(e);
+    }
+    const VolumeStats vs = volume.Stats();
+    nlohmann::json j = {{"dataset", seq.root},
+                        {"voxel_size_m", a.voxel_size_m},
+                        {"frames_fused", fused},
+                        {"volume", {{"leaves", vs.leaves}, {"active_voxels", vs.active_voxels}}},
+                        {"size", {K.width, K.height}},
+                        {"poses", frames.size()},
+                        {"repeats", a.repeats},
+                        {"hardware_threads", std::thread::hardware_concurrency()},
+                        {"engines", engines}};
+    WriteTextFileAtomic((fs::path(a.out_dir) / "raycast.json").string(), j.dump(2) + "\n");
+    return j;
+}
+
+std::string FormatBenchRaycast(const nlohmann::json& j) {
+    std::ostringstream os;
+    os << "raycast of " << j["dataset"].get<std::string>() << " (" << j["frames_fused"]
+       << " frames at " << j["voxel_size_m"].get<double>() * 100 << " cm, " << j["volume"]["leaves"]
+       << " leaves), " << j["size"][0] << "x" << j["size"][1] << ", " << j["poses"] << " poses\n";
+    os << std::left << std::setw(58) << "engine" << std::right << std::setw(8) << "threads"
+       << std::setw(10) << "ms med" << std::setw(9) << "ms p90" << std::setw(10) << "complete"
+       << std::setw(10) << "err mm"
+       << "\n";
+    const double ref = j["engines"][1]["ms_median"].get<double>();  // vantage, 2 threads
+    for (const auto& e : j["engines"]) {
+        std::ostringstream th;
+        th << e["threads"];
+        std::string t = th.str();
+        t.erase(std::remove(t.begin(), t.end(), '"'), t.end());
+        os << std::left << std::setw(58) << e["engine"].get<std::string>() << std::right
+           << std::setw(8) << t << std::fixed << std::setprecision(1) << std::setw(10)
+           << e["ms_median"].get<double>() << std::setw(9) << e["ms_p90"].get<double>()
+           << std::setprecision(3) << std::setw(10) << e["completeness"].get<double>();
+        if (e["median_abs_error_m"].is_null()) {
+            os << std::setw(10) << "-";
+        } else {
+            os << std::setprecision(2) << std::setw(10)
+               << 1e3 * e["median_abs_error_m"].get<double>();
+        }
+        os << std::setprecision(1) << "   x" << e["ms_median"].get<double>() / ref << "\n";
+    }
+    return os.str();
+}
+
+}  // namespace
+
+void RegisterBenchRaycast(CLI::App& bench, CommandSet& set) {
+    auto args = std::make_shared<BenchRaycastArgs>();
+    auto format = std::make_shared<std::string>("auto");
+    auto size = std::make_shared<std::string>();
+    auto* cmd = bench.add_subcommand(
+        "raycast", "Raycast speed and accuracy against the mesh renderer and OpenVDB");
+    cmd->add_option("DATASET", args->dataset, "Dataset folder (default: the built-in scene)");
+    AddReaderOptions(cmd, &args->reader, format.get());
+    cmd->add_option("--out", args->out_dir, "Output folder (raycast.json)")->capture_default_str();
+    cmd->add_option("--voxel-size", args->voxel_size_m, "Voxel size, metres")
+        ->capture_default_str();
+    cmd->add_option("--frames", args->max_fused, "Depth frames fused (0 = all)")
+        ->capture_default_str();
+    cmd->add_option("--poses", args->poses, "Colour poses rendered")->capture_default_str();
+    cmd->add_option("--repeats", args->repeats, "Renders per pose (median kept)")
+        ->capture_default_str();
+    cmd->add_option("--peer-poses", args->peer_poses, "Poses for OpenVDB's intersector (0 = skip)")
+        ->capture_default_str();
+    cmd->add_option("--size", *size, "Render size WxH (centre crop of the colour camera)");
+    set.Add(cmd, [args, format, size] {
+        ApplyReaderFormat(*format, &args->reader);
+        if (!size->empty()) std::tie(args->width, args->height) = ParseImageSize(*size, "--size");
+        std::cout << FormatBenchRaycast(RunBenchRaycast(*args));
+        return 0;
+    });
+}
+
+}  // namespace vantage::apps
