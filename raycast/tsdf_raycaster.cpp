@@ -162,13 +162,42 @@ class RayMarcher {
                 c[i] = tbuf_[n + kOff[i]];
             }
         } else {
+            // The cell straddles leaves: read each corner from its leaf's buffers, probing each
+            // distinct leaf once (a small local table; the member cache stays with Nearest).
+            std::array<Coord, 8> origins;
+            std::array<const float*, 8> tb, wb;
+            int n_leaves = 0;
             for (int i = 0; i < 8; ++i) {
-                const Coord ijk(x + (i >> 2), y + ((i >> 1) & 1), z + (i & 1));
-                seen[i] = wacc_.getValue(ijk) > min_w_;
-                c[i] = tacc_.getValue(ijk);
+                const int cx = x + (i >> 2), cy = y + ((i >> 1) & 1), cz = z + (i & 1);
+                const Coord o(cx & ~7, cy & ~7, cz & ~7);
+                int k = 0;
+                while (k < n_leaves && origins[k] != o) ++k;
+                if (k == n_leaves) {
+                    const FloatLeaf* t = tacc_.probeConstLeaf(o);
+                    const FloatLeaf* w = t ? wacc_.probeConstLeaf(o) : nullptr;
+                    origins[k] = o;
+                    tb[k] = t ? t->buffer().data() : nullptr;
+                    wb[k] = w ? w->buffer().data() : nullptr;
+                    ++n_leaves;
+                }
+                if (wb[k] == nullptr) {
+                    seen[i] = false;
+                    c[i] = 0.f;
+                    continue;
+                }
+                const int n = LeafOffset(cx, cy, cz);
+                seen[i] = wb[k][n] > min_w_;
+                c[i] = tb[k][n];
             }
         }
         // c[i]: bit 2 = x, bit 1 = y, bit 0 = z.
+        if (seen[0] & seen[1] & seen[2] & seen[3] & seen[4] & seen[5] & seen[6] & seen[7]) {
+            const float c00 = c[0] + (c[1] - c[0]) * fz, c01 = c[2] + (c[3] - c[2]) * fz;
+            const float c10 = c[4] + (c[5] - c[4]) * fz, c11 = c[6] + (c[7] - c[6]) * fz;
+            const float c0 = c00 + (c01 - c00) * fy, c1 = c10 + (c11 - c10) * fy;
+            *value = (c0 + (c1 - c0) * fx) * inv_voxel_;
+            return true;
+        }
         float sum = 0, wsum = 0;
         for (int i = 0; i < 8; ++i) {
             const float w =
