@@ -1,6 +1,7 @@
 vantage_add_library(NAME fusion
   SRCS
     tsdf_volume.cpp
+    tsdf_integrate.cpp
     marching_cubes.cpp
     ply_io.cpp
     mesh_eval.cpp

@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include <openvdb/openvdb.h>
@@ -30,7 +31,9 @@ struct FusionOptions {
     float depth_min_m = 0.5f;       // depths outside [min, max] are ignored, m, > 0
     float depth_max_m = 4.0f;       // m, > depth_min_m
     float min_weight = 0.f;         // voxels with weight <= this are not meshed or raycast, >= 0
-    bool carve = false;             // space carving: update existing voxels in front of the band
+    bool carve = false;             // space carving: observed voxels (weight > 0) in front of the
+                                    // band are updated as free space; never allocates or
+                                    // activates a voxel
     bool integrate_color = true;    // keep a colour grid
 
     /// Truncation distance in metres.
@@ -46,6 +49,7 @@ struct IntegrationStats {
     std::size_t leaves_updated = 0;     // leaves visited by the voxel update
     std::size_t voxels_updated = 0;     // voxels whose value changed (band + carved)
     std::size_t voxels_carved = 0;      // of those, free-space updates in front of the band
+    std::size_t voxels_visited = 0;     // voxels projected into the image (the kernel's work)
     double seconds = 0;                 // wall time of the call
 };
 
@@ -110,12 +114,15 @@ class TsdfVolume {
     static TsdfVolume Load(const std::string& path);
 
   private:
+    struct Scratch;  // per-frame buffers, kept across frames (no per-frame allocation)
+
     FusionOptions options_;
     Eigen::Vector3d origin_m_ = Eigen::Vector3d::Zero();
     bool origin_set_ = false;
     std::size_t frames_ = 0;
     openvdb::FloatGrid::Ptr tsdf_, weight_;
     openvdb::Vec3SGrid::Ptr color_;
+    std::shared_ptr<Scratch> scratch_;  // never shared: Clone and Load make their own
 };
 
 const char* ToString(Weighting w);
