@@ -11,6 +11,9 @@ packages=(
   libcli11-dev nlohmann-json3-dev
 )
 
+# The report's browser test renders report.html in headless Chromium (scripts/test.sh asks).
+if [ "${1:-}" = "--with-browser" ]; then packages+=(chromium); fi
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

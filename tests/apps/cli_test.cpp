@@ -121,9 +121,9 @@ TEST(Cli, ReconstructWritesMeshVolumeAndSummary) {
 
 TEST(Cli, DepthWritesAlignedMapsIndexAndSummaryPerProtocol) {
     testing::TempDir dir;
-    const std::string scene = dir.file("scene");
+    const std::string scene = dir.file("run/scene");
     ASSERT_EQ(Vantage("synth --out " + scene + " --frames 12 --size 160x120").code, 0);
-    const std::string out = dir.file("depth");
+    const std::string out = dir.file("run/depth");
     const CliRun run = Vantage("depth " + scene + " --protocol all --out " + out +
                                " --voxel-size 0.02 --quiet");
     ASSERT_EQ(run.code, 0) << run.out;
@@ -163,6 +163,48 @@ TEST(Cli, DepthWritesAlignedMapsIndexAndSummaryPerProtocol) {
     EXPECT_EQ(j["size"][0].get<int>(), 64);
     EXPECT_EQ(Vantage("depth " + scene + " --protocol single --out " + small).code, 1);  // exists
     EXPECT_EQ(Vantage("depth " + scene + " --protocol fused --out " + dir.file("x")).code, 2);
+
+    // The report of a run folder holding scene/ and depth/: tables, embedded images, plots.
+    const CliRun rep = Vantage("report " + dir.file("run"));
+    ASSERT_EQ(rep.code, 0) << rep.out;
+    std::ifstream html(dir.file("run/report.html"));
+    const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+    std::size_t imgs = 0;
+    for (std::size_t p = page.find("<img"); p != std::string::npos; p = page.find("<img", p + 1)) ++imgs;
+    EXPECT_EQ(imgs, 5u);  // colour, three protocols, ground truth
+    EXPECT_NE(page.find("data:image/png;base64,"), std::string::npos);
+    EXPECT_NE(page.find("<svg"), std::string::npos);
+    EXPECT_NE(page.find("integrated"), std::string::npos);
+    EXPECT_EQ(Vantage("report " + dir.file("nothing")).code, 2);
+
+    // In a real browser: the page loads, every image decodes, the screenshot is not blank.
+    const std::string chromium = VANTAGE_CHROMIUM;
+    if (chromium.empty() || chromium.find("NOTFOUND") != std::string::npos) {
+        GTEST_SKIP() << "chromium not installed (scripts/test.sh installs it)";
+    }
+    const std::string flags = " --headless --no-sandbox --disable-gpu --no-first-run "
+                              "--disable-background-networking --disable-component-update "
+                              "--disable-sync --user-data-dir=" + dir.file("chromium-profile");
+    const std::string url = "file://" + dir.file("run/report.html");
+    // After load the page stamps how many images it has and how many decoded.
+    const std::string dom_cmd = "timeout 120 " + chromium + flags + " --virtual-time-budget=5000 --dump-dom " + url + " 2>/dev/null";
+    std::string dom;
+    if (FILE* p = popen(dom_cmd.c_str(), "r")) {
+        char buf[4096];
+        while (std::fgets(buf, sizeof buf, p)) dom += buf;
+        pclose(p);
+    }
+    EXPECT_NE(dom.find("data-images=\"5\""), std::string::npos) << dom.substr(0, 400);
+    EXPECT_NE(dom.find("data-images-ok=\"5\""), std::string::npos) << dom.substr(0, 400);
+    const std::string shot = dir.file("report.png");
+    const int rc = std::system(("timeout 120 " + chromium + flags + " --hide-scrollbars --window-size=1200,1400 "
+                                "--screenshot=" + shot + " " + url + " >/dev/null 2>&1").c_str());
+    ASSERT_EQ(rc, 0);
+    const cv::Mat png = cv::imread(shot, cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(png.empty());
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(png, mean, stddev);
+    EXPECT_GT(stddev[0], 10.0);  // not a blank page
 }
 
 TEST(Cli, RunInfoValidatesArguments) {

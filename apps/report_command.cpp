@@ -1,0 +1,345 @@
+// `vantage report RUN_DIR`: one self-contained report.html of a run folder (the main job's
+// out/default): every number read from the run's own JSON files, images embedded as PNG data
+// URIs, plots as inline SVG, and the machine context.
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "apps/cli.h"
+#include "datasets/image_io.h"
+
+#ifndef VANTAGE_GIT_REVISION
+#define VANTAGE_GIT_REVISION "unknown"
+#endif
+#ifndef VANTAGE_BUILD_TYPE
+#define VANTAGE_BUILD_TYPE "unknown"
+#endif
+
+namespace vantage::apps {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string Escape(const std::string& s) {
+    std::string o;
+    for (const char c : s) {
+        switch (c) {
+            case '<': o += "&lt;"; break;
+            case '>': o += "&gt;"; break;
+            case '&': o += "&amp;"; break;
+            case '"': o += "&quot;"; break;
+            default: o += c;
+        }
+    }
+    return o;
+}
+
+std::string Base64(const std::vector<uchar>& data) {
+    static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    out.reserve((data.size() + 2) / 3 * 4);
+    for (std::size_t i = 0; i < data.size(); i += 3) {
+        const unsigned b0 = data[i], b1 = i + 1 < data.size() ? data[i + 1] : 0,
+                       b2 = i + 2 < data.size() ? data[i + 2] : 0;
+        out += k[b0 >> 2];
+        out += k[((b0 & 3) << 4) | (b1 >> 4)];
+        out += i + 1 < data.size() ? k[((b1 & 15) << 2) | (b2 >> 6)] : '=';
+        out += i + 2 < data.size() ? k[b2 & 63] : '=';
+    }
+    return out;
+}
+
+/// An <img> with the image embedded as a PNG data URI, scaled to at most max_w pixels wide.
+std::string ImgTag(const cv::Mat& bgr, const std::string& caption, int max_w = 320) {
+    cv::Mat shown = bgr;
+    if (bgr.cols > max_w) {
+        cv::resize(bgr, shown, cv::Size(max_w, bgr.rows * max_w / bgr.cols), 0, 0, cv::INTER_AREA);
+    }
+    std::vector<uchar> png;
+    cv::imencode(".png", shown, png);
+    return "<figure><img alt=\"" + Escape(caption) + "\" src=\"data:image/png;base64," + Base64(png) +
+           "\"><figcaption>" + Escape(caption) + "</figcaption></figure>";
+}
+
+/// Depth (metres, 0 invalid) as a colour map over [lo, hi]; invalid pixels black.
+cv::Mat ColorizeDepth(const DepthImage& d, float lo, float hi) {
+    cv::Mat u8(d.size(), CV_8UC1);
+    for (int v = 0; v < d.rows; ++v) {
+        for (int u = 0; u < d.cols; ++u) {
+            const float x = d(v, u);
+            u8.at<uchar>(v, u) = x > 0 ? static_cast<uchar>(std::clamp(255.f * (x - lo) / (hi - lo), 1.f, 255.f)) : 0;
+        }
+    }
+    cv::Mat c;
+    cv::applyColorMap(u8, c, cv::COLORMAP_TURBO);
+    c.setTo(cv::Scalar(0, 0, 0), u8 == 0);
+    return c;
+}
+
+std::optional<json> ReadJson(const fs::path& p) {
+    std::ifstream in(p);
+    if (!in) return std::nullopt;
+    try {
+        return json::parse(in);
+    } catch (const json::exception&) {
+        return std::nullopt;
+    }
+}
+
+std::string Num(const json& v, int precision = 3, double scale = 1.0) {
+    if (!v.is_number()) return "-";
+    std::ostringstream os;
+    os << std::setprecision(precision) << v.get<double>() * scale;
+    return os.str();
+}
+
+/// A horizontal bar chart as inline SVG.
+std::string BarChart(const std::string& title, const std::vector<std::pair<std::string, double>>& bars,
+                     const std::string& unit) {
+    double hi = 0;
+    for (const auto& b : bars) hi = std::max(hi, b.second);
+    if (!(hi > 0)) hi = 1;
+    const int row = 26, left = 110, width = 260, h = row * static_cast<int>(bars.size()) + 30;
+    std::ostringstream os;
+    os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << left + width + 90 << "\" height=\"" << h
+       << "\" role=\"img\"><title>" << Escape(title) << "</title><text x=\"0\" y=\"16\" font-size=\"13\" "
+       << "font-weight=\"bold\">" << Escape(title) << "</text>";
+    for (std::size_t i = 0; i < bars.size(); ++i) {
+        const int y = 24 + row * static_cast<int>(i);
+        const double w = width * bars[i].second / hi;
+        os << "<text x=\"0\" y=\"" << y + 15 << "\" font-size=\"12\">" << Escape(bars[i].first) << "</text>"
+           << "<rect x=\"" << left << "\" y=\"" << y << "\" width=\"" << std::max(1.0, w) << "\" height=\"18\" "
+           << "fill=\"#4a7ebb\"/><text x=\"" << left + w + 6 << "\" y=\"" << y + 14 << "\" font-size=\"12\">"
+           << std::setprecision(3) << bars[i].second << " " << Escape(unit) << "</text>";
+    }
+    os << "</svg>";
+    return os.str();
+}
+
+std::string CpuModel() {
+    std::ifstream in("/proc/cpuinfo");
+    std::string line;
+    while (std::getline(in, line)) {
+        if (line.rfind("model name", 0) == 0) {
+            const auto c = line.find(':');
+            if (c != std::string::npos) return line.substr(c + 2);
+        }
+    }
+    return "unknown";
+}
+
+struct ReportArgs {
+    std::string run_dir;
+    std::string out;  // "" = RUN_DIR/report.html
+};
+
+/// Returns the report's path and what it holds.
+json RunReport(const ReportArgs& a) {
+    const fs::path run(a.run_dir);
+    VANTAGE_CHECK_ARG(fs::is_directory(run), "report: " << a.run_dir << " is not a folder");
+    std::ostringstream html, body;
+    std::size_t images = 0, tables = 0, plots = 0;
+    html << "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>vantage report</title>"
+         << "<style>body{font-family:sans-serif;margin:24px;max-width:1400px}table{border-collapse:collapse;"
+         << "margin:8px 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}"
+         << "td:first-child,th:first-child{text-align:left}figure{display:inline-block;margin:4px;"
+         << "vertical-align:top}figcaption{font-size:12px;text-align:center}img{display:block}"
+         << "</style></head><body>";
+    const std::time_t now = std::time(nullptr);
+    char when[64];
+    std::strftime(when, sizeof when, "%Y-%m-%d %H:%M:%S UTC", std::gmtime(&now));
+    body << "<h1>vantage report</h1><p>Run folder <code>" << Escape(fs::absolute(run).string())
+         << "</code>. Every number below is read from this run's own output files.</p>";
+    body << "<h2>Machine</h2><table><tr><th>item</th><th>value</th></tr><tr><td>CPU</td><td>"
+         << Escape(CpuModel()) << "</td></tr><tr><td>hardware threads</td><td>"
+         << std::thread::hardware_concurrency() << "</td></tr><tr><td>build type</td><td>" << VANTAGE_BUILD_TYPE
+         << "</td></tr><tr><td>git revision</td><td>" << VANTAGE_GIT_REVISION << "</td></tr><tr><td>report written</td><td>"
+         << when << "</td></tr></table>";
+    ++tables;
+
+    // Scene and reconstruction.
+    if (const auto rec = ReadJson(run / "reconstruction" / "summary.json")) {
+        body << "<h2>Reconstruction</h2><table><tr><th>quantity</th><th>value</th></tr>";
+        const auto row = [&](const std::string& k, const std::string& v) {
+            body << "<tr><td>" << Escape(k) << "</td><td>" << Escape(v) << "</td></tr>";
+        };
+        row("frames fused", Num((*rec)["frames_fused"], 6));
+        row("voxel size (m)", Num((*rec)["options"]["voxel_size_m"]));
+        row("leaves / active voxels", Num((*rec)["leaves"], 7) + " / " + Num((*rec)["active_voxels"], 9));
+        row("grid memory (MB)", Num((*rec)["grid_bytes"], 4, 1e-6));
+        row("integrate ms per frame (median / p90)",
+            Num((*rec)["integrate_ms"]["median"]) + " / " + Num((*rec)["integrate_ms"]["p90"]));
+        row("marching cubes (s)", Num((*rec)["mesh_seconds"]));
+        row("triangles", Num((*rec)["mesh"]["triangles"], 8));
+        if (const auto ev = ReadJson(run / "mesh_eval.json"); ev && ev->contains("result")) {
+            const json& r = (*ev)["result"];
+            row("mesh accuracy vs GT, median / p90 (mm)",
+                Num(r["accuracy_median_m"], 3, 1e3) + " / " + Num(r["accuracy_p90_m"], 3, 1e3));
+            row("completeness (GT within threshold)", Num(r["completeness"]));
+        }
+        body << "</table>";
+        ++tables;
+    }
+
+    // Depth protocols.
+    std::vector<std::string> protocols;
+    for (const char* p : {"single", "integrated", "carved"}) {
+        if (fs::exists(run / "depth" / p / "summary.json")) protocols.push_back(p);
+    }
+    if (!protocols.empty()) {
+        body << "<h2>Depth protocols</h2><p>Depth maps aligned to the colour frames (thesis 4.3, 5.1): "
+                "single-frame, integrated (raycast of the TSDF fused so far) and carved. Accuracy over "
+                "pixels valid in both map and ground truth.</p><table><tr><th>protocol</th><th>frames</th>"
+                "<th>completeness</th><th>median |err| mm</th><th>p90 mm</th><th>&gt;2 cm</th>"
+                "<th>fuse ms</th><th>depth ms</th><th>frames/s</th></tr>";
+        std::vector<std::pair<std::string, double>> complete, err;
+        for (const auto& p : protocols) {
+            const json j = *ReadJson(run / "depth" / p / "summary.json");
+            const json& acc = j["accuracy"];
+            body << "<tr><td>" << p << "</td><td>" << Num(j["frames"], 6) << "</td><td>"
+                 << Num(j["completeness"]["mean"]) << "</td><td>"
+                 << (acc.is_object() ? Num(acc["median_abs_m"], 3, 1e3) : "-") << "</td><td>"
+                 << (acc.is_object() ? Num(acc["p90_abs_m"], 3, 1e3) : "-") << "</td><td>"
+                 << (acc.is_object() ? Num(acc["frac_over_2cm"]) : "-") << "</td><td>"
+                 << Num(j["timing_ms"]["fuse"]["median"]) << "</td><td>" << Num(j["timing_ms"]["depth"]["median"])
+                 << "</td><td>" << Num(j["timing_ms"]["frames_per_second"]) << "</td></tr>";
+            complete.emplace_back(p, j["completeness"]["mean"].get<double>());
+            if (acc.is_object()) err.emplace_back(p, 1e3 * acc["median_abs_m"].get<double>());
+        }
+        body << "</table>";
+        ++tables;
+        body << BarChart("Completeness (valid fraction)", complete, "") << " ";
+        ++plots;
+        if (!err.empty()) {
+            body << BarChart("Median depth error", err, "mm");
+            ++plots;
+        }
+        // A figure row: the middle output frame of every protocol, with its colour and GT.
+        std::ifstream idx(run / "depth" / protocols.front() / "index.txt");
+        std::vector<std::pair<std::string, std::string>> rows;  // t, colour file
+        std::string line;
+        while (std::getline(idx, line)) {
+            if (line.empty() || line[0] == '#') continue;
+            std::istringstream is(line);
+            std::string t, rgb, dep;
+            is >> t >> rgb >> dep;
+            rows.emplace_back(t, rgb);
+        }
+        if (!rows.empty()) {
+            const auto& [t, rgb] = rows[rows.size() / 2];
+            body << "<h3>Frame " << Escape(t) << "</h3><div>";
+            if (fs::exists(rgb)) {
+                body << ImgTag(ReadColorImage(rgb), "colour");
+                ++images;
+            }
+            for (const auto& p : protocols) {
+                const fs::path f = run / "depth" / p / "depth" / (t + ".png");
+                if (!fs::exists(f)) continue;
+                DepthEncoding enc;
+                enc.kind = DepthEncoding::Kind::kScaled;
+                enc.units_per_m = 1000.0;
+                body << ImgTag(ColorizeDepth(ReadDepthImage(f.string(), enc), 0.5f, 4.5f), p + " depth (0.5-4.5 m)");
+                ++images;
+            }
+            const fs::path gt = run / "scene" / "depth_gt" / (t + ".tiff");
+            if (fs::exists(gt)) {
+                DepthEncoding enc;
+                enc.kind = DepthEncoding::Kind::kFloatMeters;
+                body << ImgTag(ColorizeDepth(ReadDepthImage(gt.string(), enc), 0.5f, 4.5f), "ground truth");
+                ++images;
+            }
+            body << "</div>";
+        }
+    }
+
+    // Every other stage folder with a summary.json (virtual views and later stages): its numbers
+    // and up to 8 of its images.
+    std::vector<fs::path> others;
+    for (const auto& e : fs::directory_iterator(run)) {
+        const std::string name = e.path().filename().string();
+        if (!e.is_directory() || name == "scene" || name == "depth" || name == "reconstruction") continue;
+        if (fs::exists(e.path() / "summary.json")) others.push_back(e.path());
+    }
+    std::sort(others.begin(), others.end());
+    for (const auto& dir : others) {
+        const json j = *ReadJson(dir / "summary.json");
+        body << "<h2>" << Escape(dir.filename().string()) << "</h2><table><tr><th>quantity</th><th>value</th></tr>";
+        for (auto it = j.begin(); it != j.end(); ++it) {
+            if (it->is_number()) {
+                body << "<tr><td>" << Escape(it.key()) << "</td><td>" << Num(*it, 5) << "</td></tr>";
+            } else if (it->is_object()) {
+                for (auto jt = it->begin(); jt != it->end(); ++jt) {
+                    if (jt->is_number()) {
+                        body << "<tr><td>" << Escape(it.key() + "." + jt.key()) << "</td><td>" << Num(*jt, 5) << "</td></tr>";
+                    }
+                }
+            }
+        }
+        body << "</table><div>";
+        ++tables;
+        std::vector<fs::path> pngs;
+        for (const auto& e : fs::recursive_directory_iterator(dir)) {
+            if (e.is_regular_file() && e.path().extension() == ".png") pngs.push_back(e.path());
+        }
+        std::sort(pngs.begin(), pngs.end());
+        const std::size_t step = std::max<std::size_t>(1, pngs.size() / 8);
+        for (std::size_t i = 0; i < pngs.size() && i / step < 8; i += step) {
+            cv::Mat m = cv::imread(pngs[i].string(), cv::IMREAD_UNCHANGED);
+            if (m.empty()) continue;
+            if (m.type() == CV_16UC1) {
+                DepthImage d;
+                m.convertTo(d, CV_32F, 1e-3);
+                m = ColorizeDepth(d, 0.5f, 4.5f);
+            } else if (m.channels() == 1) {
+                cv::cvtColor(m, m, cv::COLOR_GRAY2BGR);
+            } else if (m.channels() == 4) {
+                cv::cvtColor(m, m, cv::COLOR_BGRA2BGR);
+            }
+            body << ImgTag(m, fs::relative(pngs[i], dir).string());
+            ++images;
+        }
+        body << "</div>";
+    }
+    // After load, the page records how many of its images decoded (checked by the browser test).
+    html << body.str()
+         << "<script>window.addEventListener('load',function(){var im=document.images,ok=0;"
+            "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
+            "document.body.setAttribute('data-images',im.length);"
+            "document.body.setAttribute('data-images-ok',ok);});</script></body></html>\n";
+    const std::string out = a.out.empty() ? (run / "report.html").string() : a.out;
+    WriteTextFileAtomic(out, html.str());
+    return {{"report", out}, {"images", images}, {"tables", tables}, {"plots", plots}};
+}
+
+}  // namespace
+
+void RegisterReportCommand(CLI::App& app, CommandSet& set) {
+    auto args = std::make_shared<ReportArgs>();
+    auto* cmd = app.add_subcommand("report", "Write RUN_DIR/report.html: tables, figures and plots of a run");
+    cmd->add_option("RUN_DIR", args->run_dir, "A run folder (e.g. the main job's out/default)")->required();
+    cmd->add_option("--out", args->out, "Report file (default RUN_DIR/report.html)");
+    set.Add(cmd, [args] {
+        const json j = RunReport(*args);
+        std::cout << "report: " << j["report"].get<std::string>() << " (" << j["tables"] << " tables, "
+                  << j["images"] << " images, " << j["plots"] << " plots)\n";
+        return 0;
+    });
+}
+
+}  // namespace vantage::apps
