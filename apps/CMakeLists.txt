@@ -7,14 +7,26 @@ add_library(vantage_cli STATIC
   eval_command.cpp
   depth_command.cpp
   bench_raycast_command.cpp
+  report_command.cpp
   restore_command.cpp
   bench_restore_command.cpp
+  dibr_command.cpp
+  bench_dibr_command.cpp
 )
 target_include_directories(vantage_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(vantage_cli PRIVATE ${VANTAGE_WARNING_FLAGS})
 target_link_libraries(vantage_cli PUBLIC vantage::datasets vantage::fusion vantage::raycast vantage::dibr nlohmann_json::nlohmann_json CLI11::CLI11)
 # bench restore's peers: cv::inpaint and the ximgproc fast global smoother (libopencv-contrib-dev).
 target_link_libraries(vantage_cli PRIVATE opencv_photo opencv_ximgproc TBB::tbb)
+
+# Machine context for reports: the revision and build type this binary was built from.
+execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty
+                OUTPUT_VARIABLE VANTAGE_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT VANTAGE_GIT_REVISION)
+  set(VANTAGE_GIT_REVISION unknown)
+endif()
+set_source_files_properties(report_command.cpp PROPERTIES COMPILE_DEFINITIONS
+  "VANTAGE_GIT_REVISION=\"${VANTAGE_GIT_REVISION}\";VANTAGE_BUILD_TYPE=\"${CMAKE_BUILD_TYPE}\"")
 
 add_executable(vantage main.cpp)
 target_compile_options(vantage PRIVATE ${VANTAGE_WARNING_FLAGS})

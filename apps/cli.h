@@ -52,8 +52,11 @@ void RegisterReconstructCommand(CLI::App& app, CommandSet& set);
 void RegisterEvalCommands(CLI::App& eval, CommandSet& set);
 void RegisterDepthCommand(CLI::App& app, CommandSet& set);
 void RegisterRestoreCommand(CLI::App& app, CommandSet& set);
+void RegisterReportCommand(CLI::App& app, CommandSet& set);
+void RegisterDibrCommand(CLI::App& app, CommandSet& set);
 void RegisterBenchFusion(CLI::App& bench, CommandSet& set);
 void RegisterBenchRaycast(CLI::App& bench, CommandSet& set);
 void RegisterBenchRestore(CLI::App& bench, CommandSet& set);
+void RegisterBenchDibr(CLI::App& bench, CommandSet& set);
 
 }  // namespace vantage::apps

@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
     va::RegisterReconstructCommand(app, commands);
     va::RegisterDepthCommand(app, commands);
     va::RegisterRestoreCommand(app, commands);
+    va::RegisterReportCommand(app, commands);
+    va::RegisterDibrCommand(app, commands);
     auto* eval = app.add_subcommand("eval", "Evaluate outputs against ground truth");
     eval->require_subcommand(1);
     va::RegisterEvalCommands(*eval, commands);
@@ -25,6 +27,7 @@ int main(int argc, char** argv) {
     bench->require_subcommand(1);
     va::RegisterBenchRaycast(*bench, commands);
     va::RegisterBenchRestore(*bench, commands);
+    va::RegisterBenchDibr(*bench, commands);
 
     try {
         app.parse(argc, argv);

@@ -48,6 +48,10 @@ RestoreMethod ParseRestoreMethod(const std::string& name) {
 TvInpaintOptions DefaultTvOptions(RestoreMethod method) {
     TvInpaintOptions o;
     o.huber_alpha = method == RestoreMethod::kTv ? 0.f : 0.02f;
+    // Depth maps with 10% holes merge into a few large components whose box spans the scene's
+    // depth range: a smaller primal/dual ratio than the library's default reached a lower gap
+    // at the 400-iteration cap on every built-in bench case (and the tolerance in fewer).
+    o.auto_step_factor = 0.1f;
     return o;
 }
 

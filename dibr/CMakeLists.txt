@@ -5,7 +5,11 @@ vantage_add_library(NAME dibr
     tgv_inpaint.cpp
     internal/band.cpp
     internal/components.cpp
-  PUBLIC_LIBS vantage::core
+    viewpoint.cpp
+    depth_mesh_warp.cpp
+    disocclusion.cpp
+    pipeline.cpp
+  PUBLIC_LIBS vantage::core vantage::raycast
   PRIVATE_LIBS opencv_imgproc TBB::tbb)
 # Lets GCC and Clang vectorize sqrt in the solver's loops (no errno is ever read).
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")

@@ -28,7 +28,9 @@ vantage_add_test(NAME fusion_test
 vantage_add_test(NAME apps_test
   SRCS apps/cli_test.cpp
   LIBS vantage_cli)
-target_compile_definitions(apps_test PRIVATE VANTAGE_BINARY="$<TARGET_FILE:vantage>")
+find_program(VANTAGE_CHROMIUM NAMES chromium chromium-browser)
+target_compile_definitions(apps_test PRIVATE VANTAGE_BINARY="$<TARGET_FILE:vantage>"
+  VANTAGE_CHROMIUM="${VANTAGE_CHROMIUM}")
 add_dependencies(apps_test vantage)
 
 vantage_add_test(NAME apps_realdata_test
@@ -55,3 +57,8 @@ vantage_add_test(NAME dibr_realdata_test
   SRCS dibr/restore_realdata_test.cpp
   LIBS vantage_cli vantage::dibr opencv_photo opencv_imgproc
   LABELS realdata)
+
+vantage_add_test(NAME dibr_view_test
+  SRCS dibr/view_synthesis_test.cpp dibr/dibr_command_test.cpp
+  LIBS vantage_cli vantage::dibr TBB::tbb opencv_imgproc
+  LABELS dibr)

@@ -400,15 +400,35 @@ void Finalize(float step_scale,
                 }
             }
         }
+        // The kernels iterate only runs of active nodes and of variables: a row of a ring or of
+        // a large component spans much more than its variables. Dual runs separated by at most
+        // kDualGap inactive nodes are merged (inactive nodes keep p = 0: zero radius); primal
+        // runs are exact, since a fixed pixel must never pass through the box clamp.
+        constexpr int kDualGap = 3;
         for (int k = comp.row_begin; k + 1 < comp.row_end; ++k) {
             const SpanRow& r = band->rows[k];
-            if (r.dual_x0 < r.dual_x1) {
-                band->dual.push_back(
-                    {r.base + r.dual_x0, r.base + r.dual_x1, band->rows[k + 1].base - r.base});
+            const int down = band->rows[k + 1].base - r.base;
+            int open = -1, last = -1;
+            for (int i = r.base + r.dual_x0; i < r.base + r.dual_x1; ++i) {
+                if (band->radius[i] <= 0.f) continue;
+                if (open >= 0 && i - last > kDualGap + 1) {
+                    band->dual.push_back({open, last + 1, down});
+                    open = -1;
+                }
+                if (open < 0) open = i;
+                last = i;
             }
-            if (k > comp.row_begin && r.primal_x0 < r.primal_x1) {
-                band->primal.push_back({r.base + r.primal_x0, r.base + r.primal_x1,
-                                        band->rows[k - 1].base - r.base, static_cast<int>(ci)});
+            if (open >= 0) band->dual.push_back({open, last + 1, down});
+            if (k == comp.row_begin) continue;
+            const int up = band->rows[k - 1].base - r.base;
+            open = -1;
+            for (int i = r.base + r.primal_x0; i <= r.base + r.primal_x1; ++i) {
+                const bool v = i < r.base + r.primal_x1 && band->var[i];
+                if (v && open < 0) open = i;
+                if (!v && open >= 0) {
+                    band->primal.push_back({open, i, up, static_cast<int>(ci)});
+                    open = -1;
+                }
             }
         }
     }

@@ -15,6 +15,9 @@
 ///
 /// Dual node i (the forward-difference gradient at pixel i) is active when it touches a
 /// variable; inactive nodes have radius 0, so their dual stays 0 and they contribute nothing.
+/// A stored row of a ring-shaped or large component covers much more than its variables (the
+/// inside of the ring), so the kernels' span lists hold only the runs of active nodes (runs a
+/// few nodes apart merged) and the exact runs of variables: fixed pixels are never updated.
 
 #include <cstdint>
 #include <opencv2/core.hpp>

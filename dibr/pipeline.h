@@ -1,0 +1,73 @@
+#pragma once
+/// @file
+/// The view synthesis pipeline of the reference thesis (4.2, Figure 4.2): restore the input
+/// depth (colour-weighted Huber-TV), warp depth and colour into the virtual camera through the
+/// split depth mesh, fill the disocclusions (contour-weighted TV). A virtual camera equal to the
+/// source camera skips warping and disocclusion: only the depth holes are inpainted.
+
+#include <opencv2/core.hpp>
+
+#include "datasets/types.h"
+#include "dibr/depth_mesh_warp.h"
+#include "dibr/disocclusion.h"
+#include "dibr/edge_weights.h"
+#include "dibr/tv_inpaint.h"
+#include "dibr/viewpoint.h"
+
+namespace vantage {
+
+struct ViewSynthesisOptions {
+    bool restore = true;  // restore the input depth first (false: it is already complete)
+    TvInpaintOptions restore_tv = [] {
+        TvInpaintOptions o;
+        o.huber_alpha = 0.02f;  // `vantage restore`'s default (Huber-TV, m / px)
+        return o;
+    }();
+    EdgeWeightOptions restore_weights;  // colour weights of the restoration
+    WarpOptions warp;
+    DisocclusionOptions disocclusion;
+
+    /// @throws vantage::InvalidArgument naming the field.
+    void Validate() const;
+};
+
+struct ViewSynthesisResult {
+    DepthImage restored;   // the restored input depth (source camera), m
+    WarpResult warped;     // empty when skipped
+    DepthImage depth;      // the virtual view's depth, m
+    ColorImage color;      // the virtual view's colour, BGR8
+    cv::Mat1f weights;     // the disocclusion weight image (empty when skipped)
+    bool skipped = false;  // the virtual camera is the source camera
+    std::int64_t hole_pixels = 0, history_pixels = 0;
+    double restore_ms = 0, warp_ms = 0, disocclusion_ms = 0, total_ms = 0;
+};
+
+/// Runs the pipeline frame by frame, reusing its solvers' scratch. Not thread-safe on one
+/// object; every stage runs in parallel (TBB) and the result does not depend on the thread count.
+class ViewSynthesizer {
+   public:
+    /// @throws vantage::InvalidArgument if options.Validate() throws, vantage::Error if the
+    ///         OSMesa back end cannot make a context.
+    explicit ViewSynthesizer(const ViewSynthesisOptions& options = {});
+
+    /// Renders depth (metres, 0 = invalid) and colour (registered to it, camera K) into target.
+    /// history_depth / history_color: optional images of target from earlier observations
+    /// (DisocclusionFiller::Fill).
+    /// @throws vantage::InvalidArgument on size mismatches or invalid cameras.
+    ViewSynthesisResult Render(const DepthImage& depth,
+                               const ColorImage& color,
+                               const PinholeIntrinsics& K,
+                               const VirtualCamera& target,
+                               const DepthImage& history_depth = DepthImage(),
+                               const ColorImage& history_color = ColorImage());
+
+    const ViewSynthesisOptions& options() const { return options_; }
+
+   private:
+    const ViewSynthesisOptions options_;
+    TvInpainter restorer_;
+    DepthMeshWarper warper_;
+    DisocclusionFiller filler_;
+};
+
+}  // namespace vantage
