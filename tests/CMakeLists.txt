@@ -62,3 +62,8 @@ vantage_add_test(NAME dibr_view_test
   SRCS dibr/view_synthesis_test.cpp dibr/dibr_command_test.cpp
   LIBS vantage_cli vantage::dibr TBB::tbb opencv_imgproc
   LABELS dibr)
+
+vantage_add_test(NAME raycast_realdata_test
+  SRCS raycast/depth_protocols_realdata_test.cpp
+  LIBS vantage::raycast vantage::datasets
+  LABELS realdata)
