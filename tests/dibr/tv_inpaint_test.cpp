@@ -47,6 +47,25 @@ TvInpaintOptions Tight(float alpha = 0.f) {
 
 double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) { return cv::norm(a, b, cv::NORM_INF); }
 
+// One band holding every component of (f, known), unit TV steps (scalar test problems).
+dibr_internal::Band MakeBand(const cv::Mat1f& f,
+                             const cv::Mat1b& known,
+                             dibr_internal::Components* comps) {
+    dibr_internal::FindComponents(known, 0, comps);
+    dibr_internal::BandInputs in;
+    in.image = &f;
+    in.known = &known;
+    in.labels = &comps->labels;
+    dibr_internal::Band band;
+    float constant[4];
+    for (std::size_t c = 0; c < comps->boxes.size(); ++c) {
+        dibr_internal::AppendComponent(in, static_cast<int>(c) + 1, comps->boxes[c], true, &band,
+                                       constant);
+    }
+    dibr_internal::Finalize(0.f, 0.3f, 0.35f, 0.35f, 0.f, 0.f, &band);
+    return band;
+}
+
 TEST(TvOperators, ReferenceGradientAndDivergenceAreAdjoint) {
     std::mt19937 rng(1);
     std::normal_distribution<float> n;
@@ -74,18 +93,7 @@ TEST(TvOperators, BandGradientAndDivergenceAreAdjoint) {
         hole(0, 0) = hole(29, 39) = hole(15, 0) = hole(0, 20) = 255;  // image borders
         const cv::Mat1b known = hole == 0;
         dibr_internal::Components comps;
-        dibr_internal::FindComponents(known, 0, &comps);
-        dibr_internal::BandInputs in;
-        in.image = &f;
-        in.known = &known;
-        in.labels = &comps.labels;
-        dibr_internal::Band band;
-        float constant[4];
-        for (std::size_t c = 0; c < comps.boxes.size(); ++c) {
-            dibr_internal::AppendComponent(in, static_cast<int>(c) + 1, comps.boxes[c], true, &band,
-                                           constant);
-        }
-        dibr_internal::Finalize(0.f, 0.3f, 0.35f, 0.35f, 0.f, 0.f, &band);
+        const dibr_internal::Band band = MakeBand(f, known, &comps);
         const int s = band.size;
         std::vector<float> u(s, 0.f), px(s, 0.f), py(s, 0.f), gx(s), gy(s), div(s);
         for (int i = 0; i < s; ++i) {
@@ -187,6 +195,52 @@ TEST(TvInpaint, NarrowBandEqualsFullImageOracle) {
             EXPECT_TRUE(r.converged)
                 << "relative gap " << r.relative_gap << " after " << r.iterations;
             EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4) << "seed " << seed << " " << ToString(rule);
+        }
+    }
+}
+
+// A ring stores the whole inside of its rows (one span per row) but must iterate only its
+// variables and the nodes that touch them, and still equal the oracle (the inside is known, with
+// values far outside the ring's box, and must never be touched).
+TEST(TvInpaint, RingIteratesOnlyItsBandAndEqualsFullImageOracle) {
+    std::mt19937 rng(7);
+    cv::Mat1f f = RandomImage(40, 36, &rng);
+    cv::circle(f, {20, 18}, 6, 50.f, -1);  // the inside: far outside the ring's boundary box
+    cv::Mat1b hole = cv::Mat1b::zeros(f.size());
+    cv::circle(hole, {20, 18}, 12, 255, 2);
+    const cv::Mat1b known = hole == 0;
+    dibr_internal::Components comps;
+    const dibr_internal::Band band = MakeBand(f, known, &comps);
+    ASSERT_EQ(comps.boxes.size(), 1u);
+    ASSERT_EQ(band.components.size(), 1u);  // not a constant boundary
+    std::int64_t primal = 0, dual = 0;
+    for (const auto& sp : band.primal) {
+        for (int i = sp.i0; i < sp.i1; ++i) EXPECT_TRUE(band.var[i]) << "fixed pixel " << i;
+        primal += sp.i1 - sp.i0;
+    }
+    for (const auto& sp : band.dual) dual += sp.i1 - sp.i0;
+    EXPECT_EQ(primal, comps.areas[0]);
+    EXPECT_LT(dual, 3 * comps.areas[0]) << "stored " << band.size;
+    EXPECT_GT(band.size, 2 * comps.areas[0]);  // the storage does hold the inside
+
+    testing::ReferenceTvProblem pr;
+    pr.f = {f};
+    pr.known = known;
+    pr.alpha = 0.05f;
+    const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+    TvInpaintOptions o = Tight(pr.alpha);
+    o.gap_tolerance = 3e-5f;
+    o.max_iterations = 50000;
+    TvInpainter tv(o);
+    const TvInpaintResult r = tv.Inpaint(f, known);
+    EXPECT_TRUE(r.converged) << "relative gap " << r.relative_gap << " after " << r.iterations;
+    EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
+    cv::Mat1f out = r.image;
+    for (int y = 0; y < f.rows; ++y) {
+        for (int x = 0; x < f.cols; ++x) {
+            if (known(y, x)) {
+                ASSERT_EQ(out(y, x), f(y, x)) << "(" << x << ", " << y << ")";
+            }
         }
     }
 }
