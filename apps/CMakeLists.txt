@@ -7,6 +7,7 @@ add_library(vantage_cli STATIC
   eval_command.cpp
   depth_command.cpp
   bench_raycast_command.cpp
+  bench_fusion_command.cpp
   report_command.cpp
   restore_command.cpp
   bench_restore_command.cpp

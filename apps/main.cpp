@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
     va::RegisterEvalCommands(*eval, commands);
     auto* bench = app.add_subcommand("bench", "Benchmarks: vantage and its peers on the same data");
     bench->require_subcommand(1);
+    va::RegisterBenchFusion(*bench, commands);
     va::RegisterBenchRaycast(*bench, commands);
     va::RegisterBenchRestore(*bench, commands);
     va::RegisterBenchDibr(*bench, commands);

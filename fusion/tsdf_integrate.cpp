@@ -13,21 +13,19 @@
 //    be in the band (or, when carving, in front of it), with incremental arithmetic on the
 //    leaf's own buffers.
 // 5. New leaves that no band voxel reached are deleted again: free space never stays allocated.
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <memory>
 #include <type_traits>
 #include <vector>
-
-#include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
 
 #include "fusion/internal/depth_range.h"
 #include "fusion/internal/tsdf_update.h"
@@ -81,7 +79,7 @@ inline std::uint64_t PackOrigin(const Coord& o) {
 /// Open-addressing hash set of packed leaf keys (a frame names thousands of leaves tens of
 /// thousands of times). Clear keeps the capacity, so steady-state frames do not allocate.
 class LeafSet {
-  public:
+   public:
     LeafSet() : slots_(std::size_t{1} << 12, kEmpty) {}
     void Insert(std::uint64_t key) {
         if (key == last_) return;  // neighbouring chunks mostly name the same leaf
@@ -100,7 +98,7 @@ class LeafSet {
         last_ = kEmpty;
     }
 
-  private:
+   private:
     static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
     void InsertNoGrow(std::uint64_t key) {
         const std::size_t mask = slots_.size() - 1;
@@ -142,8 +140,10 @@ struct Geometry {
     int width = 0, height = 0;
 };
 
-Geometry MakeGeometry(const PinholeIntrinsics& K, const Pose& world_from_cam,
-                      const Eigen::Vector3d& origin, double voxel) {
+Geometry MakeGeometry(const PinholeIntrinsics& K,
+                      const Pose& world_from_cam,
+                      const Eigen::Vector3d& origin,
+                      double voxel) {
     Pose volume_from_cam = world_from_cam;
     volume_from_cam.translation() -= origin;  // double: exact for far-away scenes
     const Pose cam_from_volume = volume_from_cam.inverse();
@@ -170,18 +170,18 @@ Geometry MakeGeometry(const PinholeIntrinsics& K, const Pose& world_from_cam,
 
 /// Up to six half-spaces m . ijk + k >= 0 in voxel coordinates of the volume frame.
 class Planes {
-  public:
+   public:
     /// The half-space n . p_in_cam + offset >= 0 of a camera.
     void AddCam(const Geometry& g, float nx, float ny, float nz, float offset) {
         const Eigen::Matrix3f& R = g.Rv;
         planes_[static_cast<std::size_t>(n_++)] = {
-                R(0, 0) * nx + R(1, 0) * ny + R(2, 0) * nz, R(0, 1) * nx + R(1, 1) * ny + R(2, 1) * nz,
-                R(0, 2) * nx + R(1, 2) * ny + R(2, 2) * nz,
-                g.t.x() * nx + g.t.y() * ny + g.t.z() * nz + offset};
+            R(0, 0) * nx + R(1, 0) * ny + R(2, 0) * nz, R(0, 1) * nx + R(1, 1) * ny + R(2, 1) * nz,
+            R(0, 2) * nx + R(1, 2) * ny + R(2, 2) * nz,
+            g.t.x() * nx + g.t.y() * ny + g.t.z() * nz + offset};
     }
     /// The pinhole frustum piece x/z in [a0, a1], y/z in [b0, b1], z in [zn, zf].
-    static Planes Frustum(const Geometry& g, float a0, float a1, float b0, float b1, float zn,
-                          float zf) {
+    static Planes Frustum(
+        const Geometry& g, float a0, float a1, float b0, float b1, float zn, float zf) {
         Planes p;
         p.AddCam(g, 1.f, 0.f, -a0, 0.f);
         p.AddCam(g, -1.f, 0.f, a1, 0.f);
@@ -204,16 +204,19 @@ class Planes {
         return true;
     }
 
-  private:
+   private:
     std::array<std::array<float, 4>, 6> planes_{};
     int n_ = 0;
 };
 
 /// Finds the leaves that the truncation band of a depth image can reach (step 2).
 class BandLeafFinder {
-  public:
-    BandLeafFinder(const Geometry& g, const DepthRangePyramid& pyramid, float trunc,
-                   float split_m, LeafSet* set)
+   public:
+    BandLeafFinder(const Geometry& g,
+                   const DepthRangePyramid& pyramid,
+                   float trunc,
+                   float split_m,
+                   LeafSet* set)
         : g_(g), pyr_(pyramid), trunc_(trunc), split_m_(split_m), set_(set) {}
 
     /// Tile (tx, ty) of pyramid level l: one frustum piece when its depth spans at most
@@ -232,7 +235,8 @@ class BandLeafFinder {
             for (int dy = 0; dy < 2; ++dy) {
                 for (int dx = 0; dx < 2; ++dx) {
                     const int cx = 2 * tx + dx, cy = 2 * ty + dy;
-                    if (cx < pyr_.TilesX(l - 1) && cy < pyr_.TilesY(l - 1)) VisitTile(l - 1, cx, cy);
+                    if (cx < pyr_.TilesX(l - 1) && cy < pyr_.TilesY(l - 1))
+                        VisitTile(l - 1, cx, cy);
                 }
             }
             return;
@@ -252,13 +256,16 @@ class BandLeafFinder {
         std::sort(d.begin(), d.begin() + n);
         for (int i = 0; i < n;) {
             int j = i + 1;
-            while (j < n && d[static_cast<std::size_t>(j)] - d[static_cast<std::size_t>(i)] <= split_m_) ++j;
-            Chunk(u0, v0, u1, v1, d[static_cast<std::size_t>(i)], d[static_cast<std::size_t>(j - 1)]);
+            while (j < n &&
+                   d[static_cast<std::size_t>(j)] - d[static_cast<std::size_t>(i)] <= split_m_)
+                ++j;
+            Chunk(u0, v0, u1, v1, d[static_cast<std::size_t>(i)],
+                  d[static_cast<std::size_t>(j - 1)]);
             i = j;
         }
     }
 
-  private:
+   private:
     /// Every leaf meeting the frustum piece of pixels [u0, u1] x [v0, v1] (whose voxel centres
     /// project within half a pixel of them) between camera depths zlo - trunc and zhi + trunc.
     void Chunk(int u0, int v0, int u1, int v1, float zlo, float zhi) {
@@ -307,7 +314,7 @@ class BandLeafFinder {
                 for (int lz = lz0; lz <= lz1; ++lz) {
                     const float bz0 = static_cast<float>(std::max(lz * kLeafDim, k0));
                     const float bz1 =
-                            static_cast<float>(std::min(lz * kLeafDim + kLeafDim - 1, k1));
+                        static_cast<float>(std::min(lz * kLeafDim + kLeafDim - 1, k1));
                     if (planes.MayIntersect(bx0, by0, bz0, bx1, by1, bz1)) {
                         set_->Insert(PackLeaf(lx, ly, lz));
                     }
@@ -339,8 +346,8 @@ struct LeafCount {
 
 /// What the per-leaf kernel reads; copied into each task's locals.
 struct KernelContext {
-    Geometry g;        // depth camera
-    Geometry cg;       // colour camera (when sampling colour)
+    Geometry g;   // depth camera
+    Geometry cg;  // colour camera (when sampling colour)
     const DepthRangePyramid* pyramid = nullptr;
     const unsigned char* color = nullptr;  // BGR8
     std::size_t color_step = 0;
@@ -403,8 +410,8 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
             vmax = std::max(vmax, V * iz);
         }
         if (!(umax >= 0.f && vmax >= 0.f && umin < wf && vmin < hf)) return out;
-        inside = umin >= kInsideMargin && vmin >= kInsideMargin &&
-                 umax < wf - kInsideMargin && vmax < hf - kInsideMargin;
+        inside = umin >= kInsideMargin && vmin >= kInsideMargin && umax < wf - kInsideMargin &&
+                 vmax < hf - kInsideMargin;
         u0 = std::max(0, FloorToInt(std::max(umin, -1.f)));
         v0 = std::max(0, FloorToInt(std::max(vmin, -1.f)));
         u1 = std::min(W - 1, FloorToInt(std::min(umax, wf)));
@@ -415,10 +422,9 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
     const float trunc = ctx.trunc;
     // Band voxels have camera depth in [lo - trunc, hi + trunc]; in front of lo - trunc every
     // voxel with a usable pixel is free space (its pixel's depth is >= lo).
-    const float band_lo = r.lo - trunc, band_hi = r.hi + trunc;
-    if (zmin > band_hi) return out;
-    if (!kCarve && zmax < band_lo) return out;
-    const float reach_lo = kCarve ? 0.f : band_lo;
+    const float leaf_band_lo = r.lo - trunc, leaf_band_hi = r.hi + trunc;
+    if (zmin > leaf_band_hi) return out;
+    if (!kCarve && zmax < leaf_band_lo) return out;
     out.culled = false;
 
     const int a = ctx.axis_a, b = ctx.axis_b, c = ctx.axis_c;
@@ -459,92 +465,126 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
         const float wm1 = wf - 1.f, hm1 = hf - 1.f;
         alignas(16) float zk[kLeafDim];
         alignas(16) std::int32_t pix[kLeafDim];
-        for (int i = 0; i < kLeafDim; ++i) {
-            for (int j = 0; j < kLeafDim; ++j) {
-                const float fi = static_cast<float>(i), fj = static_cast<float>(j);
-                const float colZ = Z0 + dZb * fi + dZc * fj;
-                // Camera depth along the column is colZ + k dZa: the k with depth in reach.
-                const float ka = (reach_lo - colZ) * inv_s, kb = (band_hi - colZ) * inv_s;
-                const int k_first =
-                        std::max(0, CeilToInt(std::max(std::min(ka, kb), -1.f) - kKMargin));
-                const int k_last = std::min(
-                        kLeafDim - 1, FloorToInt(std::min(std::max(ka, kb), 8.f) + kKMargin));
-                if (k_first > k_last) continue;
-                const float colU = U0 + dUb * fi + dUc * fj;
-                const float colV = V0 + dVb * fi + dVc * fj;
-                for (int k = 0; k < kLeafDim; ++k) {
-                    const float fk = static_cast<float>(k);
-                    const float Z = colZ + dZa * fk;
-                    const float iz = 1.f / Z;
-                    const float uh = (colU + dUa * fk) * iz, vh = (colV + dVa * fk) * iz;
-                    zk[k] = Z;
-                    if constexpr (kInside) {
-                        pix[k] = static_cast<std::int32_t>(vh) * W + static_cast<std::int32_t>(uh);
-                    } else {
-                        // Outside the image or behind the camera: the sentinel pixel (-inf).
-                        // max(0, x) first maps NaN to 0, so that the conversions are defined.
-                        const bool ok = (Z > 0.f) & (uh >= 0.f) & (vh >= 0.f) & (uh < wf) & (vh < hf);
-                        const float uc = std::min(std::max(0.f, uh), wm1);
-                        const float vc = std::min(std::max(0.f, vh), hm1);
-                        const std::int32_t p =
-                                static_cast<std::int32_t>(vc) * W + static_cast<std::int32_t>(uc);
-                        pix[k] = ok ? p : sentinel;
-                    }
+        // Four sub-blocks of 4x4 columns, each with the depth bounds of its own footprint:
+        // tighter than the leaf's on oblique surfaces and near depth edges.
+        constexpr int kHalf = kLeafDim / 2;
+        for (int sub = 0; sub < 4; ++sub) {
+            const int i_begin = (sub & 1) * kHalf, j_begin = (sub >> 1) * kHalf;
+            float band_lo = leaf_band_lo, band_hi = leaf_band_hi;
+            if (zmin > 0.f) {
+                float umin = std::numeric_limits<float>::infinity(), umax = -umin;
+                float vmin = umin, vmax = -umin;
+                for (int corner = 0; corner < 8; ++corner) {
+                    const float di = static_cast<float>(i_begin + (corner & 1 ? kHalf - 1 : 0));
+                    const float dj = static_cast<float>(j_begin + (corner & 2 ? kHalf - 1 : 0));
+                    const float dk = corner & 4 ? 7.f : 0.f;
+                    const float U = U0 + dUb * di + dUc * dj + dUa * dk;
+                    const float V = V0 + dVb * di + dVc * dj + dVa * dk;
+                    const float iz = 1.f / (Z0 + dZb * di + dZc * dj + dZa * dk);
+                    umin = std::min(umin, U * iz);
+                    umax = std::max(umax, U * iz);
+                    vmin = std::min(vmin, V * iz);
+                    vmax = std::max(vmax, V * iz);
                 }
-                const int n0 = i * sb + j * sc;
-                for (int k = k_first; k <= k_last; ++k) {
-                    const Index n = static_cast<Index>(n0 + k * sa);
-                    const float Z = zk[k];
-                    if constexpr (kCarve) {
-                        // In front of the band only observed voxels change: skip the others.
-                        if (Z < band_lo && !(weight[n] > 0.f)) continue;
-                    }
-                    ++n_visited;
-                    // Unusable pixels (and the sentinel) are -inf: far behind.
-                    const float sdf = depth[pix[k]] - Z;
-                    if (sdf < -trunc) continue;
-                    if (sdf > trunc) {
-                        if constexpr (kCarve) {
-                            if (!(weight[n] > 0.f)) continue;  // never activate free space
-                            const internal::VoxelUpdate up = internal::FuseVoxel(
-                                    tsdf[n], weight[n], trunc, 1.f, max_weight);
-                            tsdf[n] = up.tsdf;
-                            weight[n] = up.weight;
-                            ++n_carved;
-                        }
-                        continue;
-                    }
-                    const float w = Weight<kWeighting>(sdf, trunc);
-                    if (!(w > 0.f)) continue;
-                    if constexpr (kColor) {
+                if (!(umax >= 0.f && vmax >= 0.f && umin < wf && vmin < hf)) continue;
+                const DepthRange rs = ctx.pyramid->Query(
+                    FloorToInt(std::max(umin, -1.f)), FloorToInt(std::max(vmin, -1.f)),
+                    FloorToInt(std::min(umax, wf)), FloorToInt(std::min(vmax, hf)));
+                if (rs.empty()) continue;
+                band_lo = rs.lo - trunc;
+                band_hi = rs.hi + trunc;
+            }
+            const float reach_lo = kCarve ? 0.f : band_lo;
+            for (int i = i_begin; i < i_begin + kHalf; ++i) {
+                for (int j = j_begin; j < j_begin + kHalf; ++j) {
+                    const float fi = static_cast<float>(i), fj = static_cast<float>(j);
+                    const float colZ = Z0 + dZb * fi + dZc * fj;
+                    // Camera depth along the column is colZ + k dZa: the k with depth in reach.
+                    const float ka = (reach_lo - colZ) * inv_s, kb = (band_hi - colZ) * inv_s;
+                    const int k_first =
+                        std::max(0, CeilToInt(std::max(std::min(ka, kb), -1.f) - kKMargin));
+                    const int k_last = std::min(
+                        kLeafDim - 1, FloorToInt(std::min(std::max(ka, kb), 8.f) + kKMargin));
+                    if (k_first > k_last) continue;
+                    const float colU = U0 + dUb * fi + dUc * fj;
+                    const float colV = V0 + dVb * fi + dVc * fj;
+                    for (int k = 0; k < kLeafDim; ++k) {
                         const float fk = static_cast<float>(k);
-                        const float cZ = cZ0 + Q(2, b) * fi + Q(2, c) * fj + Q(2, a) * fk;
-                        if (cZ > 0.f) {
-                            const float icz = 1.f / cZ;
-                            const float cu =
+                        const float Z = colZ + dZa * fk;
+                        const float iz = 1.f / Z;
+                        const float uh = (colU + dUa * fk) * iz, vh = (colV + dVa * fk) * iz;
+                        zk[k] = Z;
+                        if constexpr (kInside) {
+                            pix[k] =
+                                static_cast<std::int32_t>(vh) * W + static_cast<std::int32_t>(uh);
+                        } else {
+                            // Outside the image or behind the camera: the sentinel pixel (-inf).
+                            // max(0, x) first maps NaN to 0, so that the conversions are defined.
+                            const bool ok =
+                                (Z > 0.f) & (uh >= 0.f) & (vh >= 0.f) & (uh < wf) & (vh < hf);
+                            const float uc = std::min(std::max(0.f, uh), wm1);
+                            const float vc = std::min(std::max(0.f, vh), hm1);
+                            const std::int32_t p =
+                                static_cast<std::int32_t>(vc) * W + static_cast<std::int32_t>(uc);
+                            pix[k] = ok ? p : sentinel;
+                        }
+                    }
+                    const int n0 = i * sb + j * sc;
+                    for (int k = k_first; k <= k_last; ++k) {
+                        const Index n = static_cast<Index>(n0 + k * sa);
+                        const float Z = zk[k];
+                        if constexpr (kCarve) {
+                            // In front of the band only observed voxels change: skip the others.
+                            if (Z < band_lo && !(weight[n] > 0.f)) continue;
+                        }
+                        ++n_visited;
+                        // Unusable pixels (and the sentinel) are -inf: far behind.
+                        const float sdf = depth[pix[k]] - Z;
+                        if (sdf < -trunc) continue;
+                        if (sdf > trunc) {
+                            if constexpr (kCarve) {
+                                if (!(weight[n] > 0.f)) continue;  // never activate free space
+                                const internal::VoxelUpdate up =
+                                    internal::FuseVoxel(tsdf[n], weight[n], trunc, 1.f, max_weight);
+                                tsdf[n] = up.tsdf;
+                                weight[n] = up.weight;
+                                ++n_carved;
+                            }
+                            continue;
+                        }
+                        const float w = Weight<kWeighting>(sdf, trunc);
+                        if (!(w > 0.f)) continue;
+                        if constexpr (kColor) {
+                            const float fk = static_cast<float>(k);
+                            const float cZ = cZ0 + Q(2, b) * fi + Q(2, c) * fj + Q(2, a) * fk;
+                            if (cZ > 0.f) {
+                                const float icz = 1.f / cZ;
+                                const float cu =
                                     (cU0 + Q(0, b) * fi + Q(0, c) * fj + Q(0, a) * fk) * icz;
-                            const float cv =
+                                const float cv =
                                     (cV0 + Q(1, b) * fi + Q(1, c) * fj + Q(1, a) * fk) * icz;
-                            if (cu >= 0.f && cv >= 0.f && cu < cwf && cv < chf) {
-                                const unsigned char* bgr =
+                                if (cu >= 0.f && cv >= 0.f && cu < cwf && cv < chf) {
+                                    const unsigned char* bgr =
                                         cimg + cstep * static_cast<std::size_t>(cv) +
                                         3 * static_cast<std::size_t>(cu);
-                                const float alpha = w / (weight[n] + w);
-                                openvdb::Vec3s& cn = color[n];
-                                cn[0] += (static_cast<float>(bgr[0]) - cn[0]) * alpha;
-                                cn[1] += (static_cast<float>(bgr[1]) - cn[1]) * alpha;
-                                cn[2] += (static_cast<float>(bgr[2]) - cn[2]) * alpha;
+                                    const float alpha = w / (weight[n] + w);
+                                    openvdb::Vec3s& cn = color[n];
+                                    cn[0] += (static_cast<float>(bgr[0]) - cn[0]) * alpha;
+                                    cn[1] += (static_cast<float>(bgr[1]) - cn[1]) * alpha;
+                                    cn[2] += (static_cast<float>(bgr[2]) - cn[2]) * alpha;
+                                }
                             }
                         }
-                    }
-                    const internal::VoxelUpdate up =
+                        const internal::VoxelUpdate up =
                             internal::FuseVoxel(tsdf[n], weight[n], sdf, w, max_weight);
-                    tsdf[n] = up.tsdf;
-                    weight[n] = up.weight;
-                    task.tsdf->setValueOn(n);  // the active bit only: the value is written above
-                    task.weight->setValueOn(n);
-                    if (color) task.color->setValueOn(n);
-                    ++n_band;
+                        tsdf[n] = up.tsdf;
+                        weight[n] = up.weight;
+                        task.tsdf->setValueOn(
+                            n);  // the active bit only: the value is written above
+                        task.weight->setValueOn(n);
+                        if (color) task.color->setValueOn(n);
+                        ++n_band;
+                    }
                 }
             }
         }
@@ -564,21 +604,24 @@ using Kernel = LeafCount (*)(const KernelContext&, const LeafTask&);
 
 template <Weighting kWeighting>
 Kernel PickKernel(bool carve, bool color) {
-    if (carve) return color ? &UpdateLeaf<kWeighting, true, true> : &UpdateLeaf<kWeighting, true, false>;
+    if (carve)
+        return color ? &UpdateLeaf<kWeighting, true, true> : &UpdateLeaf<kWeighting, true, false>;
     return color ? &UpdateLeaf<kWeighting, false, true> : &UpdateLeaf<kWeighting, false, false>;
 }
 
 /// Existing leaves in the frustum that the band did not name (carving's extra work), found
 /// top-down so that the parts of the map behind or beside the camera cost one test per node.
-void CollectFrustumLeaves(FloatTree& tree, const Planes& frustum,
+void CollectFrustumLeaves(FloatTree& tree,
+                          const Planes& frustum,
                           const std::vector<std::uint64_t>& band_sorted,
                           std::vector<FloatLeaf*>* out) {
     using Node2 = FloatTree::RootNodeType::ChildNodeType;
     using Node1 = Node2::ChildNodeType;
     const auto visible = [&](const openvdb::CoordBBox& b) {
-        return frustum.MayIntersect(static_cast<float>(b.min().x()), static_cast<float>(b.min().y()),
-                                    static_cast<float>(b.min().z()), static_cast<float>(b.max().x()),
-                                    static_cast<float>(b.max().y()), static_cast<float>(b.max().z()));
+        return frustum.MayIntersect(
+            static_cast<float>(b.min().x()), static_cast<float>(b.min().y()),
+            static_cast<float>(b.min().z()), static_cast<float>(b.max().x()),
+            static_cast<float>(b.max().y()), static_cast<float>(b.max().z()));
     };
     for (auto i2 = tree.root().beginChildOn(); i2; ++i2) {
         Node2& n2 = *i2;
@@ -614,19 +657,17 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     frame.K.Validate();
     VANTAGE_CHECK_ARG(frame.depth.cols == frame.K.width && frame.depth.rows == frame.K.height,
                       "TsdfVolume::Integrate: depth is " << frame.depth.cols << "x"
-                                                         << frame.depth.rows
-                                                         << " but K is " << frame.K.width << "x"
-                                                         << frame.K.height);
+                                                         << frame.depth.rows << " but K is "
+                                                         << frame.K.width << "x" << frame.K.height);
     ValidatePose(frame.world_from_cam, "TsdfVolume::Integrate depth pose");
     const bool use_color = color_ && color && !color->image.empty();
     if (use_color) {
         color->K.Validate();
-        VANTAGE_CHECK_ARG(color->image.cols == color->K.width &&
-                                  color->image.rows == color->K.height,
-                          "TsdfVolume::Integrate: colour is " << color->image.cols << "x"
-                                                              << color->image.rows << " but K is "
-                                                              << color->K.width << "x"
-                                                              << color->K.height);
+        VANTAGE_CHECK_ARG(
+            color->image.cols == color->K.width && color->image.rows == color->K.height,
+            "TsdfVolume::Integrate: colour is " << color->image.cols << "x" << color->image.rows
+                                                << " but K is " << color->K.width << "x"
+                                                << color->K.height);
         ValidatePose(color->world_from_cam, "TsdfVolume::Integrate colour pose");
     }
     if (!origin_set_) {
@@ -652,7 +693,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     if (stats.valid_pixels == 0) {  // nothing to fuse, and carving needs a usable pixel too
         ++frames_;
         stats.seconds =
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         return stats;
     }
 
@@ -701,9 +742,9 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     // Carving also visits the existing leaves in the frustum that the band did not name.
     if (options_.carve) {
         const float far = sc.pyramid.Tile(sc.pyramid.levels() - 1, 0, 0).hi + trunc;
-        const Planes frustum = Planes::Frustum(
-                g, (-0.5f - g.cx) / g.fx, (g.width - 0.5f - g.cx) / g.fx, (-0.5f - g.cy) / g.fy,
-                (g.height - 0.5f - g.cy) / g.fy, 0.f, far);
+        const Planes frustum =
+            Planes::Frustum(g, (-0.5f - g.cx) / g.fx, (g.width - 0.5f - g.cx) / g.fx,
+                            (-0.5f - g.cy) / g.fy, (g.height - 0.5f - g.cy) / g.fy, 0.f, far);
         sc.extra.clear();
         CollectFrustumLeaves(tsdf_tree, frustum, sc.band, &sc.extra);
         for (FloatLeaf* leaf : sc.extra) {
@@ -735,8 +776,8 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     ctx.axis_b = (ctx.axis_a + 1) % 3;
     ctx.axis_c = (ctx.axis_a + 2) % 3;
     const Kernel kernel = options_.weighting == Weighting::kConstant
-                                  ? PickKernel<Weighting::kConstant>(options_.carve, use_color)
-                                  : PickKernel<Weighting::kLinearBehind>(options_.carve, use_color);
+                              ? PickKernel<Weighting::kConstant>(options_.carve, use_color)
+                              : PickKernel<Weighting::kLinearBehind>(options_.carve, use_color);
     sc.counts.assign(sc.tasks.size(), LeafCount{});
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sc.tasks.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
@@ -747,6 +788,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
 
     // 5. New leaves that no band voxel reached hold nothing: remove them again, so that free
     //    space never stays allocated.
+    bool stole = false;
     for (std::size_t i = 0; i < sc.tasks.size(); ++i) {
         const LeafCount& n = sc.counts[i];
         stats.voxels_updated += n.band + n.carved;
@@ -757,27 +799,24 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
         if (!t.fresh) continue;
         if (n.band == 0) {
             const Coord o = t.tsdf->origin();
-            delete tsdf_tree.stealNode<FloatLeaf>(o, tsdf_->background(), false);
-            delete weight_tree.stealNode<FloatLeaf>(o, 0.f, false);
-            if (color_tree) delete color_tree->stealNode<ColorLeaf>(o, openvdb::Vec3s(0.f), false);
+            // Through the root: Tree::stealNode clears every accessor of the tree per call.
+            delete tsdf_tree.root().stealNode<FloatLeaf>(o, tsdf_->background(), false);
+            delete weight_tree.root().stealNode<FloatLeaf>(o, 0.f, false);
+            if (color_tree) {
+                delete color_tree->root().stealNode<ColorLeaf>(o, openvdb::Vec3s(0.f), false);
+            }
+            stole = true;
         } else {
             ++stats.leaves_allocated;
         }
     }
-    ++frames_;
-    stats.seconds =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (std::getenv("VANTAGE_DEBUG_FUSION")) {  // DEBUG-REMOVE
-        std::size_t fresh = 0, fresh_kept = 0, culled = 0;
-        for (std::size_t i = 0; i < sc.tasks.size(); ++i) {
-            fresh += sc.tasks[i].fresh;
-            fresh_kept += sc.tasks[i].fresh && sc.counts[i].band > 0;
-            culled += sc.counts[i].culled;
-        }
-        std::fprintf(stderr, "band %zu tasks %zu fresh %zu kept %zu culled %zu visited %zu updated %zu carved %zu\n",
-                     sc.band.size(), sc.tasks.size(), fresh, fresh_kept, culled, stats.voxels_visited,
-                     stats.voxels_updated, stats.voxels_carved);
+    if (stole) {  // no accessor may keep a stolen leaf cached
+        tsdf_tree.clearAllAccessors();
+        weight_tree.clearAllAccessors();
+        if (color_tree) color_tree->clearAllAccessors();
     }
+    ++frames_;
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return stats;
 }
 

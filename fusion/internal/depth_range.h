@@ -4,14 +4,14 @@
 /// depth bounds for a pixel rectangle in a few lookups. The fusion uses them to find the leaves
 /// the truncation band touches and to skip the voxels of a leaf that cannot be in it.
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <vector>
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_reduce.h>
 
 #include "datasets/types.h"
 
@@ -32,7 +32,7 @@ struct DepthRange {
 /// max depth of its pixels whose depth lies in [depth_min_m, depth_max_m] (0, NaN and
 /// out-of-range pixels never count). Build reuses its buffers across frames.
 class DepthRangePyramid {
-  public:
+   public:
     static constexpr int kBaseLog2 = 2;  // level 0 tiles are 4x4 px
     static constexpr int kMaxSpan = 6;   // a query reads at most kMaxSpan^2 tiles
 
@@ -66,46 +66,46 @@ class DepthRangePyramid {
         acc_lo_.resize(acc_w * L0.h);
         acc_hi_.resize(acc_w * L0.h);
         const std::size_t valid = tbb::parallel_reduce(
-                tbb::blocked_range<int>(0, L0.h), std::size_t{0},
-                [&](const tbb::blocked_range<int>& r, std::size_t count) {
-                    // Per tile row: element-wise min/max over its pixel rows (vectorizable),
-                    // then over each tile's columns.
-                    for (int ty = r.begin(); ty < r.end(); ++ty) {
-                        float* const lo = acc_lo_.data() + static_cast<std::size_t>(ty) * acc_w;
-                        float* const hi = acc_hi_.data() + static_cast<std::size_t>(ty) * acc_w;
-                        std::fill(lo, lo + acc_w, inf);
-                        std::fill(hi, hi + acc_w, -inf);
-                        const int v_end = std::min(height_, (ty + 1) << kBaseLog2);
-                        for (int v = ty << kBaseLog2; v < v_end; ++v) {
-                            const float* const row = depth.ptr<float>(v);
-                            float* const out = usable_.data() + static_cast<std::size_t>(v) * W;
-                            unsigned n = 0;
-                            for (int u = 0; u < W; ++u) {
-                                const float d = row[u];
-                                const bool ok = d >= dmin && d <= dmax;  // false for NaN
-                                n += ok;
-                                out[u] = ok ? d : -inf;
-                                lo[u] = std::min(lo[u], ok ? d : inf);
-                                hi[u] = std::max(hi[u], out[u]);
-                            }
-                            count += n;
+            tbb::blocked_range<int>(0, L0.h), std::size_t{0},
+            [&](const tbb::blocked_range<int>& r, std::size_t count) {
+                // Per tile row: element-wise min/max over its pixel rows (vectorizable),
+                // then over each tile's columns.
+                for (int ty = r.begin(); ty < r.end(); ++ty) {
+                    float* const lo = acc_lo_.data() + static_cast<std::size_t>(ty) * acc_w;
+                    float* const hi = acc_hi_.data() + static_cast<std::size_t>(ty) * acc_w;
+                    std::fill(lo, lo + acc_w, inf);
+                    std::fill(hi, hi + acc_w, -inf);
+                    const int v_end = std::min(height_, (ty + 1) << kBaseLog2);
+                    for (int v = ty << kBaseLog2; v < v_end; ++v) {
+                        const float* const row = depth.ptr<float>(v);
+                        float* const out = usable_.data() + static_cast<std::size_t>(v) * W;
+                        unsigned n = 0;
+                        for (int u = 0; u < W; ++u) {
+                            const float d = row[u];
+                            const bool ok = d >= dmin && d <= dmax;  // false for NaN
+                            n += ok;
+                            out[u] = ok ? d : -inf;
+                            lo[u] = std::min(lo[u], ok ? d : inf);
+                            hi[u] = std::max(hi[u], out[u]);
                         }
-                        float* const tlo = L0.lo.data() + static_cast<std::size_t>(ty) * tw;
-                        float* const thi = L0.hi.data() + static_cast<std::size_t>(ty) * tw;
-                        for (int tx = 0; tx < tw; ++tx) {
-                            const int u0 = tx << kBaseLog2;
-                            float a = lo[u0], b = hi[u0];
-                            for (int k = 1; k < (1 << kBaseLog2); ++k) {
-                                a = std::min(a, lo[u0 + k]);  // padding past W holds +-inf
-                                b = std::max(b, hi[u0 + k]);
-                            }
-                            tlo[tx] = a;
-                            thi[tx] = b;
-                        }
+                        count += n;
                     }
-                    return count;
-                },
-                [](std::size_t a, std::size_t b) { return a + b; });
+                    float* const tlo = L0.lo.data() + static_cast<std::size_t>(ty) * tw;
+                    float* const thi = L0.hi.data() + static_cast<std::size_t>(ty) * tw;
+                    for (int tx = 0; tx < tw; ++tx) {
+                        const int u0 = tx << kBaseLog2;
+                        float a = lo[u0], b = hi[u0];
+                        for (int k = 1; k < (1 << kBaseLog2); ++k) {
+                            a = std::min(a, lo[u0 + k]);  // padding past W holds +-inf
+                            b = std::max(b, hi[u0 + k]);
+                        }
+                        tlo[tx] = a;
+                        thi[tx] = b;
+                    }
+                }
+                return count;
+            },
+            [](std::size_t a, std::size_t b) { return a + b; });
         for (std::size_t l = 1; l < levels_.size(); ++l) {
             const Level& F = levels_[l - 1];
             Level& C = levels_[l];
@@ -163,7 +163,7 @@ class DepthRangePyramid {
     int width() const { return width_; }
     int height() const { return height_; }
 
-  private:
+   private:
     struct Level {
         int w = 0, h = 0;
         std::vector<float> lo, hi;

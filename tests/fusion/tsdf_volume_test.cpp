@@ -1,11 +1,13 @@
 #include "fusion/tsdf_volume.h"
 
 #include <map>
+#include <random>
 #include <set>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include "fusion/internal/depth_range.h"
 #include "fusion/internal/tsdf_update.h"
 #include "fusion/mesh.h"
 #include "tests/support/analytic_scenes.h"
@@ -14,6 +16,7 @@
 namespace vantage {
 namespace {
 
+using openvdb::Coord;
 using testing::AnalyticScene;
 using testing::LookAt;
 
@@ -289,6 +292,168 @@ TEST(TsdfVolume, SaveLoadRoundTripGivesTheIdenticalMesh) {
     EXPECT_THROW(TsdfVolume::Load(dir.file("missing.vdb")), IoError);
     testing::WriteFile(dir.file("junk.vdb"), "not a vdb");
     EXPECT_THROW(TsdfVolume::Load(dir.file("junk.vdb")), IoError);
+}
+
+TEST(DepthRangePyramid, QueriesBoundTheUsableDepthOfEveryRectangle) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> depth(0.2f, 5.f), unit(0.f, 1.f);
+    DepthImage d(23, 37);
+    for (int v = 0; v < d.rows; ++v) {
+        for (int u = 0; u < d.cols; ++u) {
+            const float r = unit(rng);
+            d(v, u) = r < 0.1f ? 0.f : r < 0.15f ? std::numeric_limits<float>::quiet_NaN() : depth(rng);
+        }
+    }
+    const float dmin = 0.5f, dmax = 4.f;
+    internal::DepthRangePyramid pyr;
+    for (int pass = 0; pass < 2; ++pass) {  // a rebuild reuses the buffers
+        std::size_t usable = 0;
+        for (int v = 0; v < d.rows; ++v) {
+            for (int u = 0; u < d.cols; ++u) {
+                const bool ok = d(v, u) >= dmin && d(v, u) <= dmax;
+                usable += ok;
+                const float expect = ok ? d(v, u) : -std::numeric_limits<float>::infinity();
+                if (pass == 1) {
+                    ASSERT_EQ(pyr.usable()[v * d.cols + u], expect);
+                }
+            }
+        }
+        EXPECT_EQ(pyr.Build(d, dmin, dmax), usable);
+    }
+    EXPECT_EQ(pyr.usable()[pyr.sentinel()], -std::numeric_limits<float>::infinity());
+    std::uniform_int_distribution<int> uu(-3, d.cols + 2), vv(-3, d.rows + 2);
+    for (int trial = 0; trial < 2000; ++trial) {
+        int u0 = uu(rng), u1 = uu(rng), v0 = vv(rng), v1 = vv(rng);
+        if (u0 > u1) std::swap(u0, u1);
+        if (v0 > v1) std::swap(v0, v1);
+        internal::DepthRange oracle;  // brute force over the clamped rectangle
+        for (int v = std::max(v0, 0); v <= std::min(v1, d.rows - 1); ++v) {
+            for (int u = std::max(u0, 0); u <= std::min(u1, d.cols - 1); ++u) {
+                if (d(v, u) >= dmin && d(v, u) <= dmax) oracle.Add({d(v, u), d(v, u)});
+            }
+        }
+        const internal::DepthRange q = pyr.Query(u0, v0, u1, v1);
+        if (oracle.empty()) continue;
+        ASSERT_FALSE(q.empty());
+        EXPECT_LE(q.lo, oracle.lo);
+        EXPECT_GE(q.hi, oracle.hi);
+        EXPECT_GE(q.lo, dmin);
+        EXPECT_LE(q.hi, dmax);
+    }
+    // Tile-aligned rectangles are exact.
+    const internal::DepthRange q = pyr.Query(4, 4, 11, 7);
+    internal::DepthRange oracle;
+    for (int v = 4; v <= 7; ++v) {
+        for (int u = 4; u <= 11; ++u) {
+            if (d(v, u) >= dmin && d(v, u) <= dmax) oracle.Add({d(v, u), d(v, u)});
+        }
+    }
+    EXPECT_EQ(q.lo, oracle.lo);
+    EXPECT_EQ(q.hi, oracle.hi);
+}
+
+// The optimized kernel (band leaves from tile bounds, voxels skipped per column) against a slow
+// oracle that tests every voxel of a box around the scene in double precision: one frame, so
+// that every band voxel holds its first observation.
+TEST(TsdfVolume, FirstFrameMatchesABruteForceOracle) {
+    AnalyticScene scene = WallScene(2.2);
+    scene.planes.push_back({Eigen::Vector3d(0.6, 0, -0.8).normalized(), -1.2});  // oblique
+    scene.spheres.push_back({Eigen::Vector3d(0.1, 0.05, 1.1), 0.25});           // depth edges
+    const auto K = testing::SmallCamera(160, 120);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, -0.1, 0.02), Eigen::Vector3d(0.1, 0.02, 1.5));
+    const DepthFrame f = Frame(scene, K, pose);
+    const FusionOptions o = Options();
+    TsdfVolume vol(o);
+    vol.SetOrigin(Eigen::Vector3d::Zero());
+    vol.Integrate(f);
+    const double voxel = o.voxel_size_m, trunc = o.trunc_m();
+    const Pose cam_from_world = pose.inverse();
+    auto tacc = vol.tsdf().getConstAccessor();
+    auto wacc = vol.weight().getConstAccessor();
+    std::size_t expected = 0, missing = 0, wrong = 0, borderline = 0;
+    // The box: the frustum up to the farthest depth plus the truncation.
+    double zmax = 0;
+    for (int v = 0; v < f.depth.rows; ++v) {
+        for (int u = 0; u < f.depth.cols; ++u) zmax = std::max(zmax, double{f.depth(v, u)});
+    }
+    zmax += trunc;
+    Eigen::Vector3d lo = pose.translation(), hi = lo;
+    for (const double u : {-0.5, K.width - 0.5}) {
+        for (const double v : {-0.5, K.height - 0.5}) {
+            const Eigen::Vector3d q =
+                    pose * Eigen::Vector3d((u - K.cx) / K.fx * zmax, (v - K.cy) / K.fy * zmax, zmax);
+            lo = lo.cwiseMin(q);
+            hi = hi.cwiseMax(q);
+        }
+    }
+    const Eigen::Vector3i ilo = (lo / voxel).array().floor().cast<int>() - 1;
+    const Eigen::Vector3i ihi = (hi / voxel).array().ceil().cast<int>() + 1;
+    std::set<std::tuple<int, int, int>> oracle;
+    for (int i = ilo.x(); i <= ihi.x(); ++i) {
+        for (int j = ilo.y(); j <= ihi.y(); ++j) {
+            for (int k = ilo.z(); k <= ihi.z(); ++k) {
+                const Eigen::Vector3d p = cam_from_world * (Eigen::Vector3d(i, j, k) * voxel);
+                if (p.z() <= 0) continue;
+                const double uh = K.fx * p.x() / p.z() + K.cx + 0.5;
+                const double vh = K.fy * p.y() / p.z() + K.cy + 0.5;
+                if (uh < 0 || vh < 0 || uh >= K.width || vh >= K.height) continue;
+                const float d = f.depth(static_cast<int>(vh), static_cast<int>(uh));
+                if (!(d >= o.depth_min_m && d <= o.depth_max_m)) continue;
+                const double sdf = d - p.z();
+                if (sdf < -trunc || sdf > trunc) continue;
+                // Float rounding may flip voxels within 1e-4 of a pixel edge or band end.
+                const bool edge = std::abs(uh - std::round(uh)) < 1e-4 ||
+                                  std::abs(vh - std::round(vh)) < 1e-4 ||
+                                  trunc - std::abs(sdf) < 1e-5;
+                oracle.insert({i, j, k});
+                ++expected;
+                const Coord c(i, j, k);
+                if (wacc.getValue(c) != 1.f) {
+                    (edge ? borderline : missing) += 1;
+                } else if (std::abs(tacc.getValue(c) - sdf) > 1e-4) {
+                    (edge ? borderline : wrong) += 1;
+                }
+            }
+        }
+    }
+    EXPECT_GT(expected, 20000u);
+    EXPECT_EQ(missing, 0u);
+    EXPECT_EQ(wrong, 0u);
+    EXPECT_LE(borderline, expected / 1000);
+    // And nothing the oracle does not update is active (up to the same rounding).
+    std::size_t extra = 0;
+    for (auto it = vol.weight().cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        extra += oracle.count({c.x(), c.y(), c.z()}) == 0;
+    }
+    EXPECT_LE(extra, expected / 1000);
+}
+
+TEST(TsdfVolume, CarvingUpdatesOnlyObservedVoxels) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera(200, 150);
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 6);
+    auto run = [&](bool carve, std::size_t* carved) {
+        FusionOptions o = Options();
+        o.carve = carve;
+        TsdfVolume v(o);
+        for (const auto& p : poses) *carved += v.Integrate(Frame(scene, K, p)).voxels_carved;
+        return v;
+    };
+    std::size_t carved_plain = 0, carved = 0;
+    const TsdfVolume plain = run(false, &carved_plain), carving = run(true, &carved);
+    EXPECT_EQ(carved_plain, 0u);
+    EXPECT_GT(carved, 0u);
+    // Carving changes values, never topology: the same leaves and the same active voxels.
+    EXPECT_EQ(plain.Stats().leaves, carving.Stats().leaves);
+    const auto a = Dump(plain), b = Dump(carving);
+    ASSERT_EQ(a.size(), b.size());
+    std::size_t differ = 0;
+    for (auto ia = a.begin(), ib = b.begin(); ia != a.end(); ++ia, ++ib) {
+        ASSERT_EQ(ia->first, ib->first);
+        differ += ia->second != ib->second;
+    }
+    EXPECT_GT(differ, 0u);
 }
 
 TEST(TsdfVolume, BadInputThrowsAndEmptyInputDoesNoHarm) {
