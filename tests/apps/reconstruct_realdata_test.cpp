@@ -1,10 +1,11 @@
 // `vantage reconstruct` on every dataset format in ../shared/datasets (a few frames each).
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <filesystem>
 
-#include <gtest/gtest.h>
-
 #include "apps/reconstruct_command.h"
+#include "tests/support/shared_datasets.h"
 #include "tests/support/temp_dir.h"
 
 namespace vantage::apps {
@@ -21,12 +22,7 @@ struct Case {
 class ReconstructRealData : public ::testing::TestWithParam<Case> {};
 
 TEST_P(ReconstructRealData, FusesAndMeshes) {
-    const char* env = std::getenv("VANTAGE_DATASETS");
-    const std::string path = (fs::path(env ? env : VANTAGE_SHARED_DATASETS) / GetParam().folder).string();
-    if (!fs::exists(path)) {
-        if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << path;
-        GTEST_SKIP() << "dataset folder missing: " << path;
-    }
+    VANTAGE_REQUIRE_SHARED_DATASET(path, GetParam().folder);
     testing::TempDir dir;
     ReconstructArgs args;
     args.dataset = path;
@@ -42,19 +38,20 @@ TEST_P(ReconstructRealData, FusesAndMeshes) {
     EXPECT_TRUE(fs::exists(dir.file("out/tsdf.vdb")));
 }
 
-INSTANTIATE_TEST_SUITE_P(
-        AllFormats, ReconstructRealData,
-        ::testing::Values(Case{"7scenes_redkitchen", 5, 10000}, Case{"sun3d_studyroom", 5, 10000},
-                          Case{"icl_nuim_livingroom1_open3d", 5, 10000},
-                          Case{"replica_office0", 4, 10000},
-                          Case{"middlebury2003_teddy_cones/teddy", 2, 1000}),
-        [](const ::testing::TestParamInfo<Case>& info) {
-            std::string n = info.param.folder;
-            for (char& c : n) {
-                if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-            }
-            return n;
-        });
+INSTANTIATE_TEST_SUITE_P(AllFormats,
+                         ReconstructRealData,
+                         ::testing::Values(Case{"7scenes_redkitchen", 5, 10000},
+                                           Case{"sun3d_studyroom", 5, 10000},
+                                           Case{"icl_nuim_livingroom1_open3d", 5, 10000},
+                                           Case{"replica_office0", 4, 10000},
+                                           Case{"middlebury2003_teddy_cones/teddy", 2, 1000}),
+                         [](const ::testing::TestParamInfo<Case>& info) {
+                             std::string n = info.param.folder;
+                             for (char& c : n) {
+                                 if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+                             }
+                             return n;
+                         });
 
 }  // namespace
 }  // namespace vantage::apps

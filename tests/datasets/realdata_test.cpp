@@ -1,31 +1,19 @@
 // Every reader on the real datasets in ../shared/datasets: counts, intrinsics, one known depth
 // value per dataset (read independently from the raw PNG/PGM bytes), and the pose convention
 // checked by reprojection. Outside CI a missing folder skips with its name.
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <filesystem>
 
-#include <gtest/gtest.h>
-
 #include "datasets/readers.h"
 #include "datasets/sequence_stats.h"
+#include "tests/support/shared_datasets.h"
 
 namespace vantage {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string Dataset(const std::string& name) {
-    const char* env = std::getenv("VANTAGE_DATASETS");
-    return (fs::path(env ? env : VANTAGE_SHARED_DATASETS) / name).string();
-}
-
-#define REQUIRE_DATASET(path)                                                      \
-    do {                                                                           \
-        if (!fs::exists(path)) {                                                   \
-            if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << path; \
-            GTEST_SKIP() << "dataset folder missing: " << path;                    \
-        }                                                                          \
-    } while (false)
 
 ReprojectionCheck Reproject(const Sequence& seq, std::size_t a, std::size_t b) {
     const auto fa = seq.LoadDepthFrame(a), fb = seq.LoadDepthFrame(b);
@@ -34,8 +22,8 @@ ReprojectionCheck Reproject(const Sequence& seq, std::size_t a, std::size_t b) {
 }
 
 TEST(RealData, SevenScenesRedkitchen) {
-    const std::string path = Dataset("7scenes_redkitchen");
-    REQUIRE_DATASET(path);
+    const std::string path = testing::SharedDatasetPath("7scenes_redkitchen");
+    VANTAGE_REQUIRE_DATASET_PATH(path);
     const Sequence seq = OpenSequence(path);
     EXPECT_EQ(seq.format, "frames");
     EXPECT_EQ(seq.depth.size(), 300u);
@@ -58,8 +46,8 @@ TEST(RealData, SevenScenesRedkitchen) {
 }
 
 TEST(RealData, Sun3dStudyroomThroughItsWrapperFolder) {
-    const std::string path = Dataset("sun3d_studyroom");
-    REQUIRE_DATASET(path);
+    const std::string path = testing::SharedDatasetPath("sun3d_studyroom");
+    VANTAGE_REQUIRE_DATASET_PATH(path);
     const Sequence seq = OpenSequence(path);  // descends into fragment-1-rgbd-frames
     EXPECT_EQ(seq.format, "frames");
     EXPECT_EQ(fs::path(seq.root).filename(), "fragment-1-rgbd-frames");
@@ -75,8 +63,8 @@ TEST(RealData, Sun3dStudyroomThroughItsWrapperFolder) {
 }
 
 TEST(RealData, IclNuimLivingroomOpen3dLayout) {
-    const std::string path = Dataset("icl_nuim_livingroom1_open3d");
-    REQUIRE_DATASET(path);
+    const std::string path = testing::SharedDatasetPath("icl_nuim_livingroom1_open3d");
+    VANTAGE_REQUIRE_DATASET_PATH(path);
     const Sequence seq = OpenSequence(path);  // descends into RGBD/
     EXPECT_EQ(seq.format, "redwood");
     EXPECT_EQ(seq.depth.size(), 5u);
@@ -90,8 +78,8 @@ TEST(RealData, IclNuimLivingroomOpen3dLayout) {
 }
 
 TEST(RealData, ReplicaOffice0) {
-    const std::string path = Dataset("replica_office0");
-    REQUIRE_DATASET(path);
+    const std::string path = testing::SharedDatasetPath("replica_office0");
+    VANTAGE_REQUIRE_DATASET_PATH(path);
     const Sequence seq = OpenSequence(path);  // descends into office0/
     EXPECT_EQ(seq.format, "replica");
     EXPECT_EQ(seq.depth.size(), 4u);
@@ -105,8 +93,8 @@ TEST(RealData, ReplicaOffice0) {
 }
 
 TEST(RealData, MiddleburyTeddyAndCones) {
-    const std::string root = Dataset("middlebury2003_teddy_cones");
-    REQUIRE_DATASET(root);
+    const std::string root = testing::SharedDatasetPath("middlebury2003_teddy_cones");
+    VANTAGE_REQUIRE_DATASET_PATH(root);
     // The wrapper holds two sets: it must be named, not guessed.
     EXPECT_THROW(OpenSequence(root), IoError);
     ReaderOptions opt;

@@ -13,25 +13,13 @@
 #include "datasets/readers.h"
 #include "dibr/edge_weights.h"
 #include "dibr/tv_inpaint.h"
+#include "tests/support/shared_datasets.h"
 #include "tests/support/temp_dir.h"
 
 namespace vantage {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string Dataset(const std::string& name) {
-    const char* env = std::getenv("VANTAGE_DATASETS");
-    return (fs::path(env ? env : VANTAGE_SHARED_DATASETS) / name).string();
-}
-
-#define REQUIRE_DATASET(path)                                                          \
-    do {                                                                               \
-        if (!fs::exists(path)) {                                                       \
-            if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << path; \
-            GTEST_SKIP() << "dataset folder missing: " << path;                        \
-        }                                                                              \
-    } while (false)
 
 ReaderOptions Middlebury() {
     ReaderOptions o;
@@ -64,8 +52,8 @@ cv::Mat1f CvInpaint(const DepthImage& in, const cv::Mat1b& hole, int flag) {
 }
 
 TEST(RestoreRealData, TeddyHuberTvBeatsCvInpaint) {
-    const std::string path = Dataset("middlebury2003_teddy_cones/teddy");
-    REQUIRE_DATASET(path);
+    const std::string path = testing::SharedDatasetPath("middlebury2003_teddy_cones/teddy");
+    VANTAGE_REQUIRE_DATASET_PATH(path);
     const Sequence seq = OpenSequence(path, Middlebury());
     const DepthImage gt = seq.ReadDepth(0);
     const ColorImage color = seq.ReadColor(0);
@@ -93,8 +81,8 @@ TEST(RestoreRealData, TeddyHuberTvBeatsCvInpaint) {
 }
 
 TEST(RestoreRealData, RestoreCommandWritesDepthAndSummary) {
-    const std::string path = Dataset("middlebury2003_teddy_cones/teddy");
-    REQUIRE_DATASET(path);
+    const std::string path = testing::SharedDatasetPath("middlebury2003_teddy_cones/teddy");
+    VANTAGE_REQUIRE_DATASET_PATH(path);
     testing::TempDir dir;
     apps::RestoreArgs args;
     args.dataset = path;

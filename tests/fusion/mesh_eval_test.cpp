@@ -1,6 +1,11 @@
 // Point-to-triangle distance against an independent long-double oracle, the AABB tree against
 // brute force, and EvaluateMesh on analytic cases (identity, a 3 mm offset, a half-cut plane,
 // the synthetic scene's mesh at two chord errors) and the Replica GT mesh.
+#include "fusion/mesh_eval.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -10,12 +15,9 @@
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-#include <tbb/global_control.h>
-
 #include "datasets/synthetic.h"
 #include "fusion/mesh.h"
-#include "fusion/mesh_eval.h"
+#include "tests/support/shared_datasets.h"
 
 namespace vantage {
 namespace {
@@ -23,19 +25,6 @@ namespace {
 namespace fs = std::filesystem;
 using Eigen::Vector3d;
 using Vector3L = Eigen::Matrix<long double, 3, 1>;
-
-std::string Dataset(const std::string& name) {
-    const char* env = std::getenv("VANTAGE_DATASETS");
-    return (fs::path(env ? env : VANTAGE_SHARED_DATASETS) / name).string();
-}
-
-#define REQUIRE_DATASET(path)                                                          \
-    do {                                                                               \
-        if (!fs::exists(path)) {                                                       \
-            if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << path; \
-            GTEST_SKIP() << "dataset folder missing: " << path;                        \
-        }                                                                              \
-    } while (false)
 
 // ---------------------------------------------------------------------------------------------
 // Oracle: the closest point of a triangle is either the interior critical point of
@@ -435,8 +424,8 @@ TEST(EvaluateMesh, SyntheticSceneAtTwoChordErrors) {
 }
 
 TEST(EvaluateMesh, ReplicaGroundTruthAgainstItself) {
-    const std::string folder = Dataset("replica_office0");
-    REQUIRE_DATASET(folder);
+    const std::string folder = testing::SharedDatasetPath("replica_office0");
+    VANTAGE_REQUIRE_DATASET_PATH(folder);
     const TriangleMesh gt = ReadPly(folder + "/office0_mesh.ply");
     MeshEvalOptions o;
     o.sample_spacing_m = 0.05;

@@ -1,6 +1,8 @@
 // WritePly / ReadPly: round trips (exact near the origin, float-quantised far from it), ASCII
 // and binary variants seen in the wild, every error path with its file and line, and the real
 // Replica GT mesh and the synthetic scene's GT mesh.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -8,10 +10,9 @@
 #include <filesystem>
 #include <string>
 
-#include <gtest/gtest.h>
-
 #include "datasets/synthetic.h"
 #include "fusion/mesh.h"
+#include "tests/support/shared_datasets.h"
 #include "tests/support/temp_dir.h"
 
 namespace vantage {
@@ -20,19 +21,6 @@ namespace {
 namespace fs = std::filesystem;
 using testing::TempDir;
 using testing::WriteFile;
-
-std::string Dataset(const std::string& name) {
-    const char* env = std::getenv("VANTAGE_DATASETS");
-    return (fs::path(env ? env : VANTAGE_SHARED_DATASETS) / name).string();
-}
-
-#define REQUIRE_DATASET(path)                                                          \
-    do {                                                                               \
-        if (!fs::exists(path)) {                                                       \
-            if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << path; \
-            GTEST_SKIP() << "dataset folder missing: " << path;                        \
-        }                                                                              \
-    } while (false)
 
 /// Two triangles sharing an edge, with normals and colours.
 TriangleMesh SmallMesh() {
@@ -427,8 +415,8 @@ TEST(PlyIo, WriteErrors) {
 // Real files.
 
 TEST(PlyIo, ReadsTheReplicaGroundTruthMesh) {
-    const std::string folder = Dataset("replica_office0");
-    REQUIRE_DATASET(folder);
+    const std::string folder = testing::SharedDatasetPath("replica_office0");
+    VANTAGE_REQUIRE_DATASET_PATH(folder);
     const TriangleMesh m = ReadPly(folder + "/office0_mesh.ply");  // VCGLIB: xyz float + RGBA
     EXPECT_EQ(m.vertices.size(), 25149u);
     EXPECT_EQ(m.triangles.size(), 50000u);

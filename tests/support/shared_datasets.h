@@ -14,10 +14,16 @@ inline std::string SharedDatasetPath(const std::string& folder) {
 
 }  // namespace vantage::testing
 
+/// Fails (under CI) or skips the test when `path` does not exist.
+#define VANTAGE_REQUIRE_DATASET_PATH(path)                                               \
+    do {                                                                                 \
+        if (!std::filesystem::exists(path)) {                                            \
+            if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << (path); \
+            GTEST_SKIP() << "dataset folder missing: " << (path);                        \
+        }                                                                                \
+    } while (false)
+
 /// Sets `var` to the dataset's path, or fails (CI) / skips the test when it is missing.
-#define VANTAGE_REQUIRE_SHARED_DATASET(var, folder)                                    \
-    const std::string var = ::vantage::testing::SharedDatasetPath(folder);               \
-    if (!std::filesystem::exists(var)) {                                                 \
-        if (std::getenv("CI")) FAIL() << "dataset folder missing in CI: " << var;        \
-        GTEST_SKIP() << "dataset folder missing: " << var;                               \
-    }
+#define VANTAGE_REQUIRE_SHARED_DATASET(var, folder)                        \
+    const std::string var = ::vantage::testing::SharedDatasetPath(folder); \
+    VANTAGE_REQUIRE_DATASET_PATH(var)
