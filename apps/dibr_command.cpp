@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <deque>
 #include <filesystem>
 #include <iostream>
@@ -15,7 +16,7 @@
 #include "apps/cli.h"
 #include "apps/restore_command.h"
 #include "datasets/image_io.h"
-#include "datasets/internal/parse.h"
+#include "datasets/calibration_files.h"
 #include "datasets/resample.h"
 #include "datasets/synthetic.h"
 #include "raycast/tsdf_raycaster.h"
@@ -67,7 +68,9 @@ std::vector<double> ParseNumbers(const std::string& text, std::size_t n, const s
     std::istringstream is(text);
     while (std::getline(is, item, ',')) {
         double v = 0;
-        VANTAGE_CHECK_ARG(internal::ParseFiniteDouble(item, &v),
+        char* end = nullptr;
+        v = std::strtod(item.c_str(), &end);
+        VANTAGE_CHECK_ARG(!item.empty() && end == item.c_str() + item.size() && std::isfinite(v),
                           flag << " '" << text << "': '" << item << "' is not a number");
         out.push_back(v);
     }
@@ -166,8 +169,8 @@ nlohmann::json RunDibr(const DibrArgs& args) {
         mode = Mode::kOffset;
     } else if (!args.target_pose_file.empty()) {
         mode = Mode::kPose;
-        world_from_target = internal::ReadPoseMatrixFile(args.target_pose_file);
-        K_target = internal::ReadIntrinsicsFile(args.target_intrinsics_file, K.width, K.height);
+        world_from_target = ReadPoseFile(args.target_pose_file);
+        K_target = ReadCameraFile(args.target_intrinsics_file, K.width, K.height);
         K_target.Validate();
     } else {
         screen_cam = ScreenViewCamera(screen, args.eye_in_screen_m);

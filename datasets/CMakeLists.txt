@@ -21,6 +21,7 @@ vantage_add_library(NAME datasets
     middlebury_reader.cpp
     internal/parse.cpp
     resample.cpp
+    calibration_files.cpp
     synthetic.cpp
     synthetic_writer.cpp
   PUBLIC_LIBS vantage::core
