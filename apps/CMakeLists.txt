@@ -26,7 +26,7 @@ execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty
 if(NOT VANTAGE_GIT_REVISION)
   set(VANTAGE_GIT_REVISION unknown)
 endif()
-set_source_files_properties(report_command.cpp PROPERTIES COMPILE_DEFINITIONS
+set_source_files_properties(cli.cpp PROPERTIES COMPILE_DEFINITIONS
   "VANTAGE_GIT_REVISION=\"${VANTAGE_GIT_REVISION}\";VANTAGE_BUILD_TYPE=\"${CMAKE_BUILD_TYPE}\"")
 
 add_executable(vantage main.cpp)

@@ -19,6 +19,7 @@
 #include <sstream>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "apps/dibr_command.h"
 #include "datasets/image_io.h"
 #include "datasets/resample.h"
@@ -28,24 +29,6 @@ namespace vantage::apps {
 namespace {
 
 namespace fs = std::filesystem;
-
-double Median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    const std::size_t m = v.size() / 2;
-    return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
-
-std::string Sha() {
-    std::string sha;
-    if (FILE* p = popen("git rev-parse --short HEAD 2>/dev/null", "r")) {
-        char buf[64] = {};
-        if (fgets(buf, sizeof buf, p)) sha = buf;
-        pclose(p);
-    }
-    while (!sha.empty() && (sha.back() == '\n' || sha.back() == '\r')) sha.pop_back();
-    return sha.empty() ? "unknown" : sha;
-}
 
 // A temporary folder removed at scope exit.
 struct ScratchDir {
@@ -235,7 +218,7 @@ nlohmann::json Speed(const Sequence& seq, int width, int height, int runs) {
 nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
     VANTAGE_CHECK_ARG(args.runs >= 1, "--runs = " << args.runs);
     nlohmann::json j;
-    j["context"] = {{"git", Sha()},
+    j["context"] = {{"git", BuildRevision()},
                     {"compiler", __VERSION__},
 #ifdef NDEBUG
                     {"build", "release"},

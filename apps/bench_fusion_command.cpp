@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "datasets/image_io.h"
 #include "datasets/synthetic.h"
 #include "fusion/mesh.h"
@@ -152,12 +153,8 @@ std::string DefaultDatasetsRoot() {
     return env != nullptr ? env : "../shared/datasets";
 }
 
-double MedianOf(std::vector<double> v) {
-    if (v.empty()) return std::nan("");
-    std::sort(v.begin(), v.end());
-    const std::size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+/// The median, NaN (reported as null) when there is no run.
+double MedianOf(std::vector<double> v) { return v.empty() ? std::nan("") : Median(std::move(v)); }
 
 json NumberOrNull(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "apps/depth_command.h"
 #include "apps/reconstruct_command.h"
 #include "datasets/image_io.h"
@@ -44,16 +45,6 @@ struct BenchRaycastArgs {
     int peer_poses = 2;         // poses for the slow OpenVDB intersector
 };
 
-double Median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    return v[v.size() / 2];
-}
-double P90(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    return v[std::min(v.size() - 1, static_cast<std::size_t>(0.9 * v.size()))];
-}
 double MsSince(Clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
@@ -166,7 +157,7 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
                 {"engine", std::string("vantage raycast") + (c2f ? "" : " (no coarse pass)")},
                 {"threads", threads},
                 {"ms_median", Median(ms)},
-                {"ms_p90", P90(ms)},
+                {"ms_p90", Quantile(ms, 0.9)},
                 {"steps_per_pixel", steps / frames.size()}};
             e.update(accuracy(maps));
             engines.push_back(e);
@@ -209,7 +200,7 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         nlohmann::json e = {{"engine", "OSMesa mesh renderer (" + renderer.RendererName() + ")"},
                             {"threads", "llvmpipe"},
                             {"ms_median", Median(ms)},
-                            {"ms_p90", P90(ms)},
+                            {"ms_p90", Quantile(ms, 0.9)},
                             {"mesh_extract_ms", mesh_ms},
                             {"triangles", mesh.triangles.size()},
                             {"agreement_with_raycast_half_voxel", Median(agree)}};
@@ -228,7 +219,7 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         nlohmann::json e = {{"engine", "OpenVDB LevelSetRayIntersector"},
                             {"threads", 2},
                             {"ms_median", Median(ms)},
-                            {"ms_p90", P90(ms)},
+                            {"ms_p90", Quantile(ms, 0.9)},
                             {"poses", n}};
         std::vector<std::size_t> keep(frames.begin(), frames.begin() + n);
         std::swap(frames, keep);

@@ -21,6 +21,7 @@
 #include <sstream>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "apps/restore_command.h"
 #include "datasets/image_io.h"
 #include "datasets/resample.h"
@@ -39,12 +40,6 @@ struct Case {
     cv::Mat1b hole, eval;  // punched holes; holes where the ground truth is valid
     PinholeIntrinsics K;
 };
-
-double Median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    const std::size_t m = v.size() / 2;
-    return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
 
 // Normals of a depth map (camera frame, facing the camera) from the cross product of the
 // unprojected neighbours; 0 where a neighbour is invalid.
@@ -256,17 +251,6 @@ nlohmann::json ToJson(const MethodRun& m) {
     return j;
 }
 
-std::string GitSha() {
-    std::string sha;
-    if (FILE* p = popen("git rev-parse --short HEAD 2>/dev/null", "r")) {
-        char buf[64] = {};
-        if (fgets(buf, sizeof buf, p)) sha = buf;
-        pclose(p);
-    }
-    while (!sha.empty() && (sha.back() == '\n' || sha.back() == '\r')) sha.pop_back();
-    return sha.empty() ? "unknown" : sha;
-}
-
 bool Wanted(const BenchRestoreArgs& a, const std::string& name) {
     return a.only.empty() || std::find(a.only.begin(), a.only.end(), name) != a.only.end();
 }
@@ -416,7 +400,7 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
     }
 
     nlohmann::json j = {{"context",
-                         {{"git", GitSha()},
+                         {{"git", BuildRevision()},
                           {"compiler", __VERSION__},
 #ifdef NDEBUG
                           {"build", "release"},

@@ -2,7 +2,17 @@
 
 #include <sstream>
 
+#ifndef VANTAGE_GIT_REVISION
+#define VANTAGE_GIT_REVISION "unknown"
+#endif
+#ifndef VANTAGE_BUILD_TYPE
+#define VANTAGE_BUILD_TYPE "unknown"
+#endif
+
 namespace vantage::apps {
+
+std::string BuildRevision() { return VANTAGE_GIT_REVISION; }
+std::string BuildType() { return VANTAGE_BUILD_TYPE; }
 
 int CommandSet::RunSelected() const {
     // The deepest selected subcommand wins ("bench fusion" over "bench").

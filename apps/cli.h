@@ -42,6 +42,11 @@ void ApplyReaderFormat(const std::string& format, ReaderOptions* reader);
 /// --depth-min/max, --weighting (a string parsed by ParseWeighting), --max-weight, --min-weight.
 void AddFusionOptions(CLI::App* cmd, FusionOptions* fusion, std::string* weighting);
 
+/// The git revision (`git describe --always --dirty`) and build type this binary was built
+/// from, for reports and benchmark JSON.
+std::string BuildRevision();
+std::string BuildType();
+
 /// Parses "WxH" (e.g. 640x480). @throws vantage::InvalidArgument naming the flag.
 std::pair<int, int> ParseImageSize(const std::string& text, const std::string& flag);
 

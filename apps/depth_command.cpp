@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "apps/reconstruct_command.h"
 #include "datasets/image_io.h"
 #include "datasets/synthetic.h"
@@ -23,20 +24,6 @@ namespace vantage::apps {
 namespace {
 
 namespace fs = std::filesystem;
-
-double Quantile(std::vector<double> v, double q) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    const double pos = q * (v.size() - 1);
-    const auto i = static_cast<std::size_t>(std::floor(pos));
-    const std::size_t j = std::min(i + 1, v.size() - 1);
-    return v[i] + (v[j] - v[i]) * (pos - i);
-}
-
-nlohmann::json Timing(const std::vector<double>& ms) {
-    const double mean = ms.empty() ? 0 : std::accumulate(ms.begin(), ms.end(), 0.0) / ms.size();
-    return {{"median", Quantile(ms, 0.5)}, {"p90", Quantile(ms, 0.9)}, {"mean", mean}};
-}
 
 nlohmann::json RunOne(const Sequence& seq,
                       const DepthArgs& args,
@@ -150,8 +137,8 @@ nlohmann::json RunOne(const Sequence& seq,
     } else {
         j["accuracy"] = nullptr;
     }
-    j["timing_ms"] = {{"fuse", Timing(fuse_ms)},
-                      {"depth", Timing(depth_ms)},
+    j["timing_ms"] = {{"fuse", TimingJson(fuse_ms)},
+                      {"depth", TimingJson(depth_ms)},
                       {"total_seconds", total_s},
                       {"frames_per_second", total_s > 0 ? frames / total_s : 0.0}};
     if (runner.volume()) {

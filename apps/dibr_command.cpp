@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "apps/restore_command.h"
 #include "datasets/image_io.h"
 #include "datasets/calibration_files.h"
@@ -25,20 +26,6 @@ namespace vantage::apps {
 namespace {
 
 namespace fs = std::filesystem;
-
-double Quantile(std::vector<double> v, double q) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    const double pos = q * (v.size() - 1);
-    const auto i = static_cast<std::size_t>(std::floor(pos));
-    const std::size_t j = std::min(i + 1, v.size() - 1);
-    return v[i] + (v[j] - v[i]) * (pos - i);
-}
-
-nlohmann::json Timing(const std::vector<double>& ms) {
-    const double mean = ms.empty() ? 0 : std::accumulate(ms.begin(), ms.end(), 0.0) / ms.size();
-    return {{"median", Quantile(ms, 0.5)}, {"p90", Quantile(ms, 0.9)}, {"mean", mean}};
-}
 
 nlohmann::json ToJson(const PinholeIntrinsics& K) {
     return {{"fx", K.fx}, {"fy", K.fy}, {"cx", K.cx}, {"cy", K.cy}, {"width", K.width},
@@ -345,11 +332,11 @@ nlohmann::json RunDibr(const DibrArgs& args) {
                       {"depth_tv", ToJson(so.disocclusion.depth_tv)},
                       {"color_tv", ToJson(so.disocclusion.color_tv)}}},
                     {"history", args.history}};
-    j["timing_ms"] = {{"restore", Timing(restore_ms)},
-                      {"warp", Timing(warp_ms)},
-                      {"disocclusion", Timing(disocc_ms)},
-                      {"history_raycast", Timing(history_ms)},
-                      {"pipeline", Timing(total_ms)}};
+    j["timing_ms"] = {{"restore", TimingJson(restore_ms)},
+                      {"warp", TimingJson(warp_ms)},
+                      {"disocclusion", TimingJson(disocc_ms)},
+                      {"history_raycast", TimingJson(history_ms)},
+                      {"pipeline", TimingJson(total_ms)}};
     j["frames_per_second"] = {
         {"pipeline", pipeline_s > 0 ? frames / pipeline_s : 0.0},
         {"wall", wall_s > 0 ? frames / wall_s : 0.0},

@@ -1,5 +1,6 @@
 #include "apps/reconstruct_command.h"
 #include "apps/cli.h"
+#include "apps/stats.h"
 
 #include <sys/resource.h>
 #include <unistd.h>
@@ -18,15 +19,6 @@
 
 namespace vantage::apps {
 namespace {
-
-double Percentile(std::vector<double> v, double q) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    const double pos = q * (v.size() - 1);
-    const std::size_t i = static_cast<std::size_t>(std::floor(pos));
-    const std::size_t j = std::min(i + 1, v.size() - 1);
-    return v[i] + (v[j] - v[i]) * (pos - i);
-}
 
 nlohmann::json FusionJson(const FusionOptions& o) {
     return {{"voxel_size_m", o.voxel_size_m},   {"trunc_voxels", o.trunc_voxels},
@@ -157,8 +149,8 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     j["leaves"] = vs.leaves;
     j["active_voxels"] = vs.active_voxels;
     j["grid_bytes"] = vs.bytes;
-    j["integrate_ms"] = {{"median", Percentile(steady, 0.5)},
-                         {"p90", Percentile(steady, 0.9)},
+    j["integrate_ms"] = {{"median", Quantile(steady, 0.5)},
+                         {"p90", Quantile(steady, 0.9)},
                          {"mean", steady.empty() ? 0.0
                                                  : std::accumulate(steady.begin(), steady.end(), 0.0) /
                                                            steady.size()},

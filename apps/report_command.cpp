@@ -23,13 +23,6 @@
 #include "apps/cli.h"
 #include "datasets/image_io.h"
 
-#ifndef VANTAGE_GIT_REVISION
-#define VANTAGE_GIT_REVISION "unknown"
-#endif
-#ifndef VANTAGE_BUILD_TYPE
-#define VANTAGE_BUILD_TYPE "unknown"
-#endif
-
 namespace vantage::apps {
 namespace {
 
@@ -168,8 +161,8 @@ json RunReport(const ReportArgs& a) {
          << "</code>. Every number below is read from this run's own output files.</p>";
     body << "<h2>Machine</h2><table><tr><th>item</th><th>value</th></tr><tr><td>CPU</td><td>"
          << Escape(CpuModel()) << "</td></tr><tr><td>hardware threads</td><td>"
-         << std::thread::hardware_concurrency() << "</td></tr><tr><td>build type</td><td>" << VANTAGE_BUILD_TYPE
-         << "</td></tr><tr><td>git revision</td><td>" << VANTAGE_GIT_REVISION << "</td></tr><tr><td>report written</td><td>"
+         << std::thread::hardware_concurrency() << "</td></tr><tr><td>build type</td><td>" << BuildType()
+         << "</td></tr><tr><td>git revision</td><td>" << BuildRevision() << "</td></tr><tr><td>report written</td><td>"
          << when << "</td></tr></table>";
     ++tables;
 

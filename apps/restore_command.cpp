@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "apps/cli.h"
+#include "apps/stats.h"
 #include "datasets/image_io.h"
 #include "datasets/resample.h"
 #include "datasets/synthetic.h"
@@ -17,13 +18,6 @@ namespace vantage::apps {
 namespace {
 
 namespace fs = std::filesystem;
-
-double Median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    const std::size_t m = v.size() / 2;
-    return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
 
 }  // namespace
 
