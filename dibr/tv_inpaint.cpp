@@ -32,7 +32,14 @@ std::string ToString(TvStepRule rule) {
     return rule == TvStepRule::kPreconditioned ? "preconditioned" : "scalar";
 }
 std::string ToString(TvWarmStart warm_start) {
-    return warm_start == TvWarmStart::kPushPull ? "push-pull" : "mean";
+    switch (warm_start) {
+        case TvWarmStart::kPushPull:
+            return "push-pull";
+        case TvWarmStart::kMean:
+            return "mean";
+        default:
+            return "coarse-to-fine";
+    }
 }
 
 void TvInpaintOptions::Validate() const {
@@ -61,6 +68,10 @@ void TvInpaintOptions::Validate() const {
                       "TvInpaintOptions::batch_variables = " << batch_variables);
     VANTAGE_CHECK_ARG(parallel_min_pixels > 0,
                       "TvInpaintOptions::parallel_min_pixels = " << parallel_min_pixels);
+    VANTAGE_CHECK_ARG(coarse_min_variables > 0,
+                      "TvInpaintOptions::coarse_min_variables = " << coarse_min_variables);
+    VANTAGE_CHECK_ARG(coarse_min_size_px >= 2,
+                      "TvInpaintOptions::coarse_min_size_px = " << coarse_min_size_px);
 }
 
 namespace {
@@ -166,57 +177,77 @@ struct BandSolver {
     }
 
     // Fenchel-Young terms of F at the nodes of dual span j: F(z) = g h_alpha(|z|),
-    // F*(p) = alpha |p|^2 / (2 g) on |p| <= g.
-    __attribute__((noinline)) void DualGap(int j, double alpha) {
+    // F*(p) = alpha |p|^2 / (2 g) on |p| <= g. Branch-free float terms (each >= 0 up to
+    // rounding) summed per span, spans summed in double: it vectorizes like the iteration.
+    __attribute__((noinline)) void DualGap(int j, float alpha, const float* PX, const float* PY) {
         const dibr_internal::DualSpan sp = b.dual[j];
-        double energy = 0, gap = 0;
+        const float* __restrict uu[C];
+        const float* __restrict px[C];
+        const float* __restrict py[C];
+        for (int c = 0; c < C; ++c) {
+            uu[c] = b.u.data() + c * n;
+            px[c] = PX + c * n;
+            py[c] = PY + c * n;
+        }
+        const float* __restrict sx = b.sx.data();
+        const float* __restrict sy = b.sy.data();
+        const float* __restrict rad = b.radius.data();
+        const float inv_2a = alpha > 0.f ? 0.5f / alpha : 0.f;
+        const float half_a = 0.5f * alpha;
+        const int down = sp.down;
+        float energy = 0.f, gap = 0.f;
         for (int i = sp.i0; i < sp.i1; ++i) {
-            const double g = b.radius[i];
-            if (g <= 0) continue;
-            const std::uint8_t e = b.edge[i];
-            double z2 = 0, zp = 0, pp = 0;
+            const float g = rad[i];
+            // sx, sy > 0 exactly where the difference exists at an active node with g > 0.
+            const bool ex = sx[i] > 0.f, ey = sy[i] > 0.f;
+            float z2 = 0.f, zp = 0.f, pp = 0.f;
             for (int c = 0; c < C; ++c) {
-                const float* u = b.u.data() + c * n;
-                const double zx = (e & 1) ? double(u[i + 1]) - u[i] : 0.0;
-                const double zy = (e & 2) ? double(u[i + sp.down]) - u[i] : 0.0;
-                const double qx = b.px[c * n + i], qy = b.py[c * n + i];
+                const float zx = ex ? uu[c][i + 1] - uu[c][i] : 0.f;
+                const float zy = ey ? uu[c][i + down] - uu[c][i] : 0.f;
                 z2 += zx * zx + zy * zy;
-                zp += zx * qx + zy * qy;
-                pp += qx * qx + qy * qy;
+                zp += zx * px[c][i] + zy * py[c][i];
+                pp += px[c][i] * px[c][i] + py[c][i] * py[c][i];
             }
-            const double h = g * Huber(std::sqrt(z2), alpha);
+            const float r = std::sqrt(z2);
+            const float m = std::min(r, alpha);
+            const float h = g * (m * m * inv_2a + r - m);  // g h_alpha(r), branch-free
+            const float fs = g > 0.f ? half_a * pp / g : 0.f;
             energy += h;
-            gap += h + alpha * pp / (2 * g) - zp;
+            gap += h + fs - zp;
         }
         b.dual_energy[j] = energy;
         b.dual_gap[j] = gap;
     }
 
-    // Fenchel-Young terms of G at the variables of primal span j, with w = div p.
-    __attribute__((noinline)) void PrimalGap(int j) {
+    // Fenchel-Young terms of G at the variables of primal span j (all variables), w = div p.
+    template <bool kData>
+    __attribute__((noinline)) void PrimalGap(int j, const float* PX, const float* PY) {
         const dibr_internal::PrimalSpan sp = b.primal[j];
         const dibr_internal::BandComponent& comp = b.components[sp.component];
-        double energy = 0, gap = 0;
-        for (int i = sp.i0; i < sp.i1; ++i) {
-            if (!b.var[i]) continue;
-            const double lam = b.lambda[i];
-            for (int c = 0; c < C; ++c) {
-                const float* px = b.px.data() + c * n;
-                const float* py = b.py.data() + c * n;
-                const double w = double(px[i]) - px[i - 1] + py[i] - py[i + sp.up];
-                const double u = b.u[c * n + i];
-                const double lo = comp.lo[c], hi = comp.hi[c];
-                if (lam > 0) {
+        const float* __restrict lam = b.lambda.data();
+        float energy = 0.f, gap = 0.f;
+        for (int c = 0; c < C; ++c) {
+            const float* __restrict px = PX + c * n;
+            const float* __restrict py = PY + c * n;
+            const float* __restrict uu = b.u.data() + c * n;
+            const float* __restrict ff = b.f.data() + c * n;
+            const float lo = comp.lo[c], hi = comp.hi[c];
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                const float w = px[i] - px[i - 1] + py[i] - py[i + sp.up];
+                const float u = uu[i];
+                // G = indicator of the box (the maximum principle): G*(w) = max(w lo, w hi).
+                const float box = w > 0.f ? w * (hi - u) : w * (lo - u);
+                if constexpr (kData) {
                     // G(u) = lam/2 (u - f)^2 on the box; G*(w) = its max over the box.
-                    const double f = b.f[c * n + i];
-                    const double us = std::clamp(f + w / lam, lo, hi);
-                    const double gs = w * us - 0.5 * lam * (us - f) * (us - f);
-                    const double gu = 0.5 * lam * (u - f) * (u - f);
-                    energy += gu;
-                    gap += gu + gs - u * w;
+                    const float l = lam[i];
+                    const float f = ff[i];
+                    const float us = std::min(std::max(f + w / std::max(l, 1e-30f), lo), hi);
+                    const float gs = w * us - 0.5f * l * (us - f) * (us - f);
+                    const float gu = 0.5f * l * (u - f) * (u - f);
+                    energy += l > 0.f ? gu : 0.f;
+                    gap += l > 0.f ? gu + gs - u * w : box;
                 } else {
-                    // G = indicator of the box (the maximum principle): G*(w) = max(w lo, w hi).
-                    gap += w > 0 ? w * (hi - u) : w * (lo - u);
+                    gap += box;
                 }
             }
         }
@@ -226,15 +257,27 @@ struct BandSolver {
 
     // Energy of the band and the primal-dual gap P(u) - D(p), summed in span order. The gap is
     // a sum of Fenchel-Young terms of F at every node and of G at every variable, each >= 0,
-    // so it bounds P(u) - min P from above.
-    void Gap(bool parallel, double alpha, double* energy, double* gap) {
-        ForSpans(static_cast<int>(b.dual.size()), parallel, [&](int j) { DualGap(j, alpha); });
-        ForSpans(static_cast<int>(b.primal.size()), parallel, [&](int j) { PrimalGap(j); });
+    // so it bounds P(u) - min P from above, for any feasible p (|p| <= g).
+    void GapAt(bool parallel, bool data, float alpha, const float* PX, const float* PY,
+               double* energy, double* gap) {
+        ForSpans(static_cast<int>(b.dual.size()), parallel,
+                 [&](int j) { DualGap(j, alpha, PX, PY); });
+        ForSpans(static_cast<int>(b.primal.size()), parallel, [&](int j) {
+            if (data) {
+                PrimalGap<true>(j, PX, PY);
+            } else {
+                PrimalGap<false>(j, PX, PY);
+            }
+        });
         *energy = std::accumulate(b.dual_energy.begin(), b.dual_energy.end(), 0.0) +
                   std::accumulate(b.primal_energy.begin(), b.primal_energy.end(), 0.0);
         *gap = std::accumulate(b.dual_gap.begin(), b.dual_gap.end(), 0.0) +
                std::accumulate(b.primal_gap.begin(), b.primal_gap.end(), 0.0);
         *gap = std::max(0.0, *gap);
+    }
+
+    void Gap(bool parallel, bool data, float alpha, double* energy, double* gap) {
+        GapAt(parallel, data, alpha, b.px.data(), b.py.data(), energy, gap);
     }
 
     ComponentStats Solve(const TvInpaintOptions& o) {
@@ -261,7 +304,7 @@ struct BandSolver {
             }
             st.iterations = it;
             if (!check) continue;
-            Gap(parallel, o.huber_alpha, &st.energy, &st.gap);
+            Gap(parallel, data, o.huber_alpha, &st.energy, &st.gap);
             if ((o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
                 change < o.change_tolerance) {
                 st.converged = true;
@@ -344,6 +387,11 @@ struct TvInpainter::Scratch {
     std::vector<std::vector<int>> batches;  // components per batch
     std::vector<int> singles;               // one-pixel components solved directly
     std::vector<ComponentStats> batch_stats, single_stats;
+    // kCoarseToFine: the 2x coarser problem, its solver and the upsampled warm start.
+    std::unique_ptr<TvInpainter> coarse;
+    cv::Mat coarse_image, initial;
+    cv::Mat1b coarse_known;
+    cv::Mat1f coarse_weights;
 };
 
 TvInpainter::TvInpainter(const TvInpaintOptions& options)
@@ -415,6 +463,83 @@ void ValidateInputs(const cv::Mat& image,
     *knowns = static_cast<std::int64_t>(image.total()) - nh;
 }
 
+// The 2x coarser problem of a pyramid solve: a coarse pixel is known when any pixel of its 2x2
+// block is, with their mean; its weight is the block's minimum (colour edges survive).
+void Downsample(const cv::Mat& image,
+                const cv::Mat1b& known,
+                const cv::Mat1f& weights,
+                cv::Mat* coarse_image,
+                cv::Mat1b* coarse_known,
+                cv::Mat1f* coarse_weights) {
+    const int W = image.cols, H = image.rows, C = image.channels();
+    const int cw = (W + 1) / 2, ch = (H + 1) / 2;
+    coarse_image->create(ch, cw, image.type());
+    coarse_known->create(ch, cw);
+    if (weights.empty()) {
+        coarse_weights->release();
+    } else {
+        coarse_weights->create(ch, cw);
+    }
+    tbb::parallel_for(tbb::blocked_range<int>(0, ch, 8), [&](const tbb::blocked_range<int>& r) {
+        for (int Y = r.begin(); Y != r.end(); ++Y) {
+            const int y0 = 2 * Y, y1 = std::min(2 * Y + 1, H - 1);
+            float* out = coarse_image->ptr<float>(Y);
+            std::uint8_t* kout = (*coarse_known)[Y];
+            for (int X = 0; X < cw; ++X) {
+                const int x0 = 2 * X, x1 = std::min(2 * X + 1, W - 1);
+                float sum[dibr_internal::kMaxChannels] = {};
+                int cnt = 0;
+                float wmin = std::numeric_limits<float>::infinity();
+                for (int y = y0; y <= y1; ++y) {
+                    const float* in = image.ptr<float>(y);
+                    const std::uint8_t* k = known[y];
+                    const float* w = weights.empty() ? nullptr : weights[y];
+                    for (int x = x0; x <= x1; ++x) {
+                        if (w) wmin = std::min(wmin, w[x]);
+                        if (!k[x]) continue;
+                        ++cnt;
+                        for (int c = 0; c < C; ++c) sum[c] += in[x * C + c];
+                    }
+                }
+                for (int c = 0; c < C; ++c) out[X * C + c] = cnt ? sum[c] / cnt : 0.f;
+                kout[X] = cnt ? 255 : 0;
+                if (!weights.empty()) (*coarse_weights)[Y][X] = wmin;
+            }
+        }
+    });
+}
+
+// Bilinear upsampling of the coarse solution (pixel-centre aligned: fine y sits at coarse
+// 0.5 y - 0.25), evaluated at the unknown pixels only.
+void UpsampleUnknown(const cv::Mat& coarse, const cv::Mat1b& known, cv::Mat* fine) {
+    const int W = known.cols, H = known.rows, C = coarse.channels();
+    const int cw = coarse.cols, ch = coarse.rows;
+    fine->create(H, W, coarse.type());
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 8), [&](const tbb::blocked_range<int>& r) {
+        for (int y = r.begin(); y != r.end(); ++y) {
+            const float cy = 0.5f * y - 0.25f;
+            const int yf = static_cast<int>(std::floor(cy));
+            const float ty = cy - static_cast<float>(yf);
+            const float* ra = coarse.ptr<float>(std::clamp(yf, 0, ch - 1));
+            const float* rb = coarse.ptr<float>(std::clamp(yf + 1, 0, ch - 1));
+            const std::uint8_t* k = known[y];
+            float* out = fine->ptr<float>(y);
+            for (int x = 0; x < W; ++x) {
+                if (k[x]) continue;
+                const float cx = 0.5f * x - 0.25f;
+                const int xf = static_cast<int>(std::floor(cx));
+                const float tx = cx - static_cast<float>(xf);
+                const int xa = std::clamp(xf, 0, cw - 1), xb = std::clamp(xf + 1, 0, cw - 1);
+                for (int c = 0; c < C; ++c) {
+                    const float top = (1 - tx) * ra[xa * C + c] + tx * ra[xb * C + c];
+                    const float bot = (1 - tx) * rb[xa * C + c] + tx * rb[xb * C + c];
+                    out[x * C + c] = (1 - ty) * top + ty * bot;
+                }
+            }
+        }
+    });
+}
+
 }  // namespace
 
 TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
@@ -474,7 +599,28 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     in.channels = C;
     in.data_term = o.lambda > 0.f;
     in.preconditioned = o.step_rule == TvStepRule::kPreconditioned;
-    const bool push_pull = o.warm_start == TvWarmStart::kPushPull;
+    const bool push_pull = o.warm_start != TvWarmStart::kMean;
+
+    // Coarse-to-fine warm start: most iterations of a cold start only carry boundary values
+    // inwards, which the coarser level does at a quarter of the cost per iteration (and
+    // recursively). Small problems keep push-pull.
+    std::int64_t coarse_pixel_iterations = 0;
+    if (o.warm_start == TvWarmStart::kCoarseToFine && ncomp > 0 &&
+        comps.areas[comps.order[0]] >= o.coarse_min_variables &&
+        (image.cols + 1) / 2 >= o.coarse_min_size_px &&
+        (image.rows + 1) / 2 >= o.coarse_min_size_px) {
+        if (!s.coarse) {
+            TvInpaintOptions co = o;
+            co.huber_alpha = 2.f * o.huber_alpha;  // u per coarse pixel: twice the slope
+            s.coarse = std::make_unique<TvInpainter>(co);
+        }
+        Downsample(image, known, weights, &s.coarse_image, &s.coarse_known, &s.coarse_weights);
+        const TvInpaintResult cr = s.coarse->Inpaint(s.coarse_image, s.coarse_known,
+                                                     s.coarse_weights);
+        coarse_pixel_iterations = cr.pixel_iterations;
+        UpsampleUnknown(cr.image, known, &s.initial);
+        in.initial = &s.initial;
+    }
 
     // Batches are independent problems: any order, any thread; each writes only its own
     // variables of res.image.
@@ -568,6 +714,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
             res.band_pixels += st.stored;
         }
     }
+    res.pixel_iterations += coarse_pixel_iterations;
     res.relative_gap = res.energy > 0 ? res.gap / res.energy : 0.0;
     return finish();
 }

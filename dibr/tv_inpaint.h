@@ -37,9 +37,11 @@ enum class TvStepRule {
 enum class TvWarmStart {
     kPushPull,  // push-pull pyramid interpolation of the known pixels (Gortler et al. 1996)
     kMean,      // the mean of the component's boundary values (a cold start)
+    kCoarseToFine,  // solve the 2x downsampled problem first (recursively, push-pull at the
+                    // coarsest level) and start from its bilinear upsampling
 };
 
-/// "preconditioned" / "scalar", "push-pull" / "mean".
+/// "preconditioned" / "scalar", "push-pull" / "mean" / "coarse-to-fine".
 std::string ToString(TvStepRule rule);
 std::string ToString(TvWarmStart warm_start);
 
@@ -63,6 +65,11 @@ struct TvInpaintOptions {
                                     // (0 = off)
     int check_every = 10;           // iterations between stopping tests (one extra pass), > 0
     TvWarmStart warm_start = TvWarmStart::kPushPull;
+    int coarse_min_variables = 512;  // kCoarseToFine: a level is solved from a coarser one only
+                                     // if its largest component has at least this many
+                                     // variables (else push-pull), > 0
+    int coarse_min_size_px = 16;     // kCoarseToFine: the coarser level's width and height
+                                     // are at least this, px, >= 2
     bool direct_single_pixels = true;  // solve one-pixel holes directly (1 channel, lambda = 0)
     int batch_variables = 2048;        // small components are solved together in batches of about
                                        // this many variables (one storage, one pass), > 0
@@ -79,6 +86,7 @@ struct TvInpaintResult {
     cv::Mat image;                      // CV_32FC(C): the input with the holes (and E) filled
     int iterations = 0;                 // largest iteration count over the components
     std::int64_t pixel_iterations = 0;  // sum over components of iterations x variables
+                                        // (coarser levels of kCoarseToFine included)
     double energy = 0;                  // primal energy of the band
     double gap = 0;                     // primal-dual gap (>= 0; 0 for components solved exactly)
     double relative_gap = 0;            // gap / energy (0 when energy is 0)

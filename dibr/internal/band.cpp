@@ -146,6 +146,25 @@ void MidFill(const BandInputs& in, const BandComponent& comp, Band* band) {
     }
 }
 
+// Warm start from a given image (the coarse level of a pyramid solve), clamped to the box.
+void InitialFill(const BandInputs& in, const BandComponent& comp, Band* band) {
+    const int C = in.channels;
+    for (int k = comp.row_begin; k < comp.row_end; ++k) {
+        const SpanRow& r = band->rows[k];
+        if (r.primal_x0 >= r.primal_x1) continue;
+        const float* init = in.initial->ptr<float>(r.y);
+        const std::uint8_t* kn = (*in.known)[r.y];
+        for (int x = r.primal_x0; x < r.primal_x1; ++x) {
+            const int i = r.base + x;
+            if (!band->var[i] || kn[x]) continue;
+            for (int c = 0; c < C; ++c) {
+                band->tmp[static_cast<std::size_t>(i) * C + c] =
+                    std::clamp(init[x * C + c], comp.lo[c], comp.hi[c]);
+            }
+        }
+    }
+}
+
 }  // namespace
 
 void Band::Clear() {
@@ -338,7 +357,9 @@ bool AppendComponent(const BandInputs& in,
             }
         }
     }
-    if (push_pull) {
+    if (in.initial) {
+        InitialFill(in, comp, band);
+    } else if (push_pull) {
         PushPull(in, comp, band);
     } else {
         MidFill(in, comp, band);

@@ -74,6 +74,8 @@ struct BandInputs {
     const cv::Mat1b* known = nullptr;
     const cv::Mat1f* weights = nullptr;  // empty: g = 1
     const cv::Mat1i* labels = nullptr;   // component label per pixel (0 = not a variable)
+    const cv::Mat* initial = nullptr;    // warm start at the unknown pixels (same type as
+                                         // image, e.g. an upsampled coarse solution), or null
     int channels = 1;
     bool data_term = false;  // variables that are known carry the data term
     bool preconditioned = true;

@@ -566,6 +566,89 @@ TEST(TvInpaint, OneAndTwoThreadsIdentical) {
     EXPECT_EQ(r1.iterations, r2.iterations);
 }
 
+// The coarse-to-fine warm start changes only where the iteration starts: the fine level still
+// reaches the oracle's minimiser, and the coarse levels really ran (their work is counted).
+TEST(TvInpaint, CoarseToFineEqualsFullImageOracle) {
+    for (int seed = 0; seed < 2; ++seed) {
+        std::mt19937 rng(320 + seed);
+        const cv::Mat1f f = RandomImage(40, 32, &rng);
+        cv::Mat1b hole = cv::Mat1b::zeros(f.size());
+        cv::ellipse(hole, {20, 16}, {12, 8}, 30.0 * seed, 0, 360, 255, -1);  // one large hole
+        cv::Mat1f g(f.size());
+        std::uniform_real_distribution<float> ug(0.2f, 1.f);
+        for (float& v : g) v = ug(rng);
+        testing::ReferenceTvProblem pr;
+        pr.f = {f};
+        pr.known = hole == 0;
+        pr.g = g;
+        pr.alpha = 0.05f;
+        const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+        TvInpaintOptions o = Tight(pr.alpha);
+        o.gap_tolerance = 3e-5f;
+        o.max_iterations = 50000;
+        o.warm_start = TvWarmStart::kCoarseToFine;
+        o.coarse_min_variables = 16;
+        o.coarse_min_size_px = 4;
+        const TvInpaintResult r = TvInpainter(o).Inpaint(f, pr.known, g);
+        ASSERT_EQ(r.components, 1);
+        EXPECT_TRUE(r.converged) << "relative gap " << r.relative_gap;
+        EXPECT_GT(r.pixel_iterations, std::int64_t{r.iterations} * r.variable_pixels)
+            << "no coarse level was solved";
+        EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4) << "seed " << seed;
+        // Known pixels stay bit for bit.
+        const cv::Mat1f out = r.image;
+        for (int y = 0; y < f.rows; ++y) {
+            for (int x = 0; x < f.cols; ++x) {
+                if (pr.known(y, x)) {
+                    ASSERT_EQ(out(y, x), f(y, x));
+                }
+            }
+        }
+    }
+}
+
+// The coarse-to-fine warm start keeps results independent of the thread count.
+TEST(TvInpaint, CoarseToFineOneAndTwoThreadsIdentical) {
+    std::mt19937 rng(330);
+    const cv::Mat1f f = RandomImage(160, 120, &rng);
+    const cv::Mat1b hole = RandomHoles(160, 120, &rng, 40);
+    cv::Mat1f g(f.size());
+    std::uniform_real_distribution<float> ug(0.f, 1.f);
+    for (float& v : g) v = ug(rng);
+    for (int variant = 0; variant < 2; ++variant) {
+        TvInpaintOptions o;
+        o.huber_alpha = 0.02f;
+        o.parallel_min_pixels = variant == 0 ? 64 : 16384;  // span-parallel loops or not
+        o.batch_variables = 64;
+        o.warm_start = TvWarmStart::kCoarseToFine;
+        o.coarse_min_variables = 16;
+        TvInpaintResult r1, r2;
+        {
+            tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+            r1 = TvInpainter(o).Inpaint(f, hole == 0, g);
+        }
+        {
+            tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+            r2 = TvInpainter(o).Inpaint(f, hole == 0, g);
+        }
+        EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0) << "variant " << variant;
+        EXPECT_EQ(r1.energy, r2.energy);
+        EXPECT_EQ(r1.gap, r2.gap);
+        EXPECT_EQ(r1.iterations, r2.iterations);
+        EXPECT_EQ(r1.pixel_iterations, r2.pixel_iterations);
+    }
+}
+
+TEST(TvInpaint, CoarseToFineOptionsValidated) {
+    TvInpaintOptions o;
+    o.coarse_min_variables = 0;
+    EXPECT_THROW(TvInpainter{o}, InvalidArgument);
+    o = TvInpaintOptions();
+    o.coarse_min_size_px = 1;
+    EXPECT_THROW(TvInpainter{o}, InvalidArgument);
+    EXPECT_EQ(ToString(TvWarmStart::kCoarseToFine), "coarse-to-fine");
+}
+
 TEST(TvInpaint, ReportsTheGapAndStopsAtTheTolerance) {
     std::mt19937 rng(13);
     const cv::Mat1f f = RandomImage(64, 48, &rng);
