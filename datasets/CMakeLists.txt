@@ -20,6 +20,7 @@ vantage_add_library(NAME datasets
     replica_reader.cpp
     middlebury_reader.cpp
     internal/parse.cpp
+    internal/image_decode.cpp
     resample.cpp
     calibration_files.cpp
     synthetic.cpp

@@ -46,6 +46,13 @@ class IoError : public Error {
     int line_ = 0;
 };
 
+/// A configured resource limit (for example the volume's memory cap) would be exceeded. The
+/// object that throws it is left as it was before the call, so the caller can still save it.
+class ResourceLimit : public Error {
+  public:
+    using Error::Error;
+};
+
 }  // namespace vantage
 
 /// Throws vantage::InvalidArgument with a streamed message unless cond holds.

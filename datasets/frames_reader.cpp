@@ -20,7 +20,7 @@ Sequence ReadFrames(const std::string& root, const ReaderOptions& options) {
         const std::string name = e.path().filename().string();
         std::smatch m;
         if (!std::regex_match(name, m, re)) continue;
-        Files& f = frames[std::stoll(m[1].str())];
+        Files& f = frames[ParseFrameNumber(m[1].str(), e.path().string())];
         const std::string kind = m[2].str();
         if (kind == "depth.png") f.depth = e.path().string();
         else if (kind == "pose.txt") f.pose = e.path().string();

@@ -1,65 +1,35 @@
 #include "datasets/image_io.h"
 
-#include <atomic>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <sstream>
 #include <vector>
 
-#include <unistd.h>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "datasets/internal/image_decode.h"
 
 namespace vantage {
 namespace {
 
 namespace fs = std::filesystem;
 
-/// A unique sibling name, so concurrent writers of different files never collide.
-std::string TempSibling(const std::string& path) {
-    static std::atomic<unsigned> counter{0};
-    const fs::path p(path);
-    std::ostringstream name;
-    name << "." << p.filename().string() << ".tmp" << ::getpid() << "_" << counter++
-         << p.extension().string();
-    return (p.parent_path() / name.str()).string();
-}
-
-void RenameOver(const std::string& tmp, const std::string& path) {
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) {
-        fs::remove(tmp, ec);
-        throw IoError(path, "cannot rename the finished temporary file into place");
-    }
-}
-
 /// cv::imwrite to a temporary sibling, renamed into place when complete.
 void WriteAtomic(const std::string& path, const cv::Mat& image, const std::vector<int>& params) {
-    const std::string tmp = TempSibling(path);
-    bool ok = false;
-    try {
-        ok = cv::imwrite(tmp, image, params);
-    } catch (const cv::Exception&) {
-        ok = false;
-    }
-    if (!ok) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        throw IoError(path, "cannot write the image");
-    }
-    RenameOver(tmp, path);
+    WriteFileAtomicWith(path, [&](const std::string& tmp) {
+        try {
+            return cv::imwrite(tmp, image, params);
+        } catch (const cv::Exception&) {
+            return false;
+        }
+    });
 }
 
+/// Decodes through internal::DecodeImageFile: header size limits, OpenCV errors as IoError.
 cv::Mat ReadRaw(const std::string& path, int flags) {
-    std::error_code ec;
-    if (!fs::is_regular_file(path, ec)) throw IoError(path, "file does not exist");
-    cv::Mat img = cv::imread(path, flags);
-    if (img.empty()) throw IoError(path, "cannot decode the image (truncated or not an image)");
-    return img;
+    return internal::DecodeImageFile(path, flags);
 }
 
 }  // namespace
@@ -153,21 +123,6 @@ void WriteDepthPng(const std::string& path, const DepthImage& depth_m, double un
 
 void WriteDepthTiff(const std::string& path, const DepthImage& depth_m) {
     WriteAtomic(path, depth_m, {cv::IMWRITE_TIFF_COMPRESSION, 1});
-}
-
-void WriteTextFileAtomic(const std::string& path, const std::string& text) {
-    const std::string tmp = TempSibling(path);
-    {
-        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-        out << text;
-        out.flush();
-        if (!out) {
-            std::error_code ec;
-            fs::remove(tmp, ec);
-            throw IoError(path, "cannot write the file");
-        }
-    }
-    RenameOver(tmp, path);
 }
 
 }  // namespace vantage

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <string>
 
+#include "datasets/atomic_file.h"  // WriteTextFileAtomic, WriteFileAtomic
 #include "datasets/types.h"
 
 namespace vantage {
@@ -49,10 +50,5 @@ void WriteDepthTiff(const std::string& path, const DepthImage& depth_m);
 /// Writes any 8-bit image through OpenCV (format from the extension), atomically.
 /// @throws vantage::IoError if the file cannot be written.
 void WriteImage(const std::string& path, const cv::Mat& image);
-
-/// Writes text to path through a temporary file and a rename, so that an interrupted run leaves
-/// either the old file or the new one.
-/// @throws vantage::IoError if the file cannot be written.
-void WriteTextFileAtomic(const std::string& path, const std::string& text);
 
 }  // namespace vantage

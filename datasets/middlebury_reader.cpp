@@ -21,7 +21,9 @@ Sequence ReadMiddlebury(const std::string& root, const ReaderOptions& options) {
         std::smatch m;
         const std::string name = e.path().filename().string();
         if (!std::regex_match(name, m, re)) continue;
-        const int view = std::stoi(m[2].str());
+        const long long number = ParseFrameNumber(m[2].str(), e.path().string());
+        if (number > 1'000'000) throw IoError(e.path().string(), "view number out of range");
+        const int view = static_cast<int>(number);
         if (m[1].str() == "disp") {
             disps[view] = e.path().string();
         } else if (m[3].str() != "pgm" && (images.count(view) == 0 || m[3].str() == "png")) {

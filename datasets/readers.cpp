@@ -7,6 +7,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "datasets/internal/image_decode.h"
 #include "datasets/internal/parse.h"
 #include "datasets/internal/readers_impl.h"
 
@@ -144,8 +145,20 @@ Sequence OpenSequence(const std::string& path, const ReaderOptions& options) {
 
 namespace internal {
 
+long long ParseFrameNumber(const std::string& digits, const std::string& file) {
+    if (digits.empty() || digits.size() > 12) {
+        throw IoError(file, "frame number '" + digits + "' in the file name is out of range");
+    }
+    return std::stoll(digits);
+}
+
 Timestamp NominalTimestamp(long long index, double period_s) {
-    return static_cast<Timestamp>(std::llround(static_cast<double>(index) * period_s * 1e9));
+    const double t_s = static_cast<double>(index) * period_s;
+    // The same bound as timestamps read from files: any two differ by an exact int64.
+    VANTAGE_CHECK_ARG(std::isfinite(t_s) && std::abs(t_s) <= kMaxFileTimestampSeconds,
+                      "frame " << index << " at a period of " << period_s << " s lies at " << t_s
+                               << " s, beyond the timestamp range");
+    return static_cast<Timestamp>(std::llround(t_s * 1e9));
 }
 
 void RequireFile(const std::string& path, const std::string& listed_in, int line) {
@@ -155,9 +168,7 @@ void RequireFile(const std::string& path, const std::string& listed_in, int line
 }
 
 cv::Size ImageSize(const std::string& path) {
-    const cv::Mat img = cv::imread(path, cv::IMREAD_UNCHANGED);
-    if (img.empty()) throw IoError(path, "cannot decode the image (truncated or not an image)");
-    return img.size();
+    return DecodeImageFile(path, cv::IMREAD_UNCHANGED).size();
 }
 
 std::string FindInFolderOrParent(const std::string& folder, const std::string& name) {

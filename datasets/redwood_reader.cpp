@@ -8,30 +8,18 @@
 
 namespace vantage::internal {
 namespace fs = std::filesystem;
-namespace {
 
-std::vector<std::string> SortedImages(const fs::path& dir) {
-    std::vector<std::string> out;
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(dir, ec)) {
-        const std::string ext = e.path().extension().string();
-        if (e.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg")) {
-            out.push_back(e.path().string());
-        }
-    }
-    std::sort(out.begin(), out.end());
-    return out;
-}
-
-/// Redwood .log: per frame a metadata line "id id n" then 4 rows of a 4x4 camera-to-world.
-std::vector<std::pair<long long, Pose>> ReadLog(const std::string& path) {
-    LineReader reader(path);
+std::vector<std::pair<long long, Pose>> ParseRedwoodLog(LineReader& reader) {
+    const std::string& path = reader.path();
     std::vector<std::pair<long long, Pose>> out;
     std::vector<std::string> tok;
     while (reader.NextTokens(tok)) {
         if (tok.size() != 3) reader.Fail("expected a metadata line 'id id n'");
         double id = 0;
-        if (!ParseFiniteDouble(tok[0], &id) || id < 0 || id != std::floor(id)) {
+        // A frame index: integral, and small enough for a nominal timestamp (2^31 frames at
+        // 30 Hz are two years).
+        if (!ParseFiniteDouble(tok[0], &id) || id < 0 || id != std::floor(id) ||
+            id > 2147483647.0) {
             reader.Fail("bad frame id '" + tok[0] + "'");
         }
         const int meta_line = reader.line();
@@ -47,6 +35,34 @@ std::vector<std::pair<long long, Pose>> ReadLog(const std::string& path) {
         }
         out.emplace_back(static_cast<long long>(id), PoseFromRowMajor4x4(m, path, meta_line + 1));
     }
+    return out;
+}
+
+Trajectory RedwoodTrajectory(const std::vector<std::pair<long long, Pose>>& log,
+                             double period_s, const std::string& name) {
+    std::vector<TimedPose> poses;
+    for (const auto& [id, pose] : log) poses.push_back({NominalTimestamp(id, period_s), pose});
+    std::sort(poses.begin(), poses.end(),
+              [](const TimedPose& a, const TimedPose& b) { return a.t < b.t; });
+    try {
+        return Trajectory(std::move(poses));
+    } catch (const InvalidArgument& e) {
+        throw IoError(name, e.what());
+    }
+}
+
+namespace {
+
+std::vector<std::string> SortedImages(const fs::path& dir) {
+    std::vector<std::string> out;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string ext = e.path().extension().string();
+        if (e.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg")) {
+            out.push_back(e.path().string());
+        }
+    }
+    std::sort(out.begin(), out.end());
     return out;
 }
 
@@ -92,17 +108,8 @@ Sequence ReadRedwood(const std::string& root, const ReaderOptions& options) {
 
     const std::string log = (r / "trajectory.log").string();
     if (fs::exists(log)) {
-        std::vector<TimedPose> poses;
-        for (const auto& [id, pose] : ReadLog(log)) {
-            poses.push_back({NominalTimestamp(id, options.period_s), pose});
-        }
-        std::sort(poses.begin(), poses.end(),
-                  [](const TimedPose& a, const TimedPose& b) { return a.t < b.t; });
-        try {
-            seq.trajectory = Trajectory(std::move(poses));
-        } catch (const InvalidArgument& e) {
-            throw IoError(log, e.what());
-        }
+        LineReader reader(log);
+        seq.trajectory = RedwoodTrajectory(ParseRedwoodLog(reader), options.period_s, log);
     } else {
         seq.notes.push_back("no trajectory.log: frames have no poses");
     }

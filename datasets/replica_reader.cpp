@@ -1,9 +1,11 @@
 // Replica in the NICE-SLAM layout: results/frameNNNNNN.jpg, results/depthNNNNNN.png, traj.txt
 // (one row-major 4x4 camera-to-world per line), cam_params.json in the folder or its parent.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <regex>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +14,42 @@
 
 namespace vantage::internal {
 namespace fs = std::filesystem;
+
+void ParseReplicaCamParams(const std::string& text, const std::string& name, PinholeIntrinsics* K,
+                           double* depth_scale) {
+    try {
+        const auto j = nlohmann::json::parse(text).at("camera");
+        K->width = CheckedImageSide(j.at("w").get<double>(), name, "w");
+        K->height = CheckedImageSide(j.at("h").get<double>(), name, "h");
+        K->fx = CheckedFloat(j.at("fx").get<double>(), name, "fx");
+        K->fy = CheckedFloat(j.at("fy").get<double>(), name, "fy");
+        K->cx = CheckedFloat(j.at("cx").get<double>(), name, "cx");
+        K->cy = CheckedFloat(j.at("cy").get<double>(), name, "cy");
+        *depth_scale = j.at("scale").get<double>();
+        if (!std::isfinite(*depth_scale)) throw IoError(name, "scale is not finite");
+    } catch (const nlohmann::json::exception& e) {
+        throw IoError(name, std::string("malformed cam_params.json: ") + e.what());
+    }
+}
+
+Trajectory ParseReplicaTrajectory(LineReader& reader, double period_s) {
+    const std::string& traj = reader.path();
+    std::vector<TimedPose> poses;
+    std::vector<std::string> tok;
+    long long index = 0;
+    while (reader.NextTokens(tok)) {
+        if (tok.size() != 16) reader.Fail("expected 16 numbers (a row-major 4x4)");
+        double m[16];
+        for (int k = 0; k < 16; ++k) {
+            if (!ParseFiniteDouble(tok[k], &m[k])) {
+                reader.Fail("bad or non-finite number '" + tok[k] + "'");
+            }
+        }
+        poses.push_back({NominalTimestamp(index++, period_s),
+                         PoseFromRowMajor4x4(m, traj, reader.line())});
+    }
+    return Trajectory(std::move(poses));
+}
 
 Sequence ReadReplica(const std::string& root, const ReaderOptions& options) {
     const fs::path r(root);
@@ -22,18 +60,12 @@ Sequence ReadReplica(const std::string& root, const ReaderOptions& options) {
     if (cam.empty()) throw IoError(root, "no cam_params.json in the folder or its parent");
     PinholeIntrinsics K;
     double scale = 0;
-    try {
-        std::ifstream in(cam);
-        const auto j = nlohmann::json::parse(in).at("camera");
-        K.width = j.at("w").get<int>();
-        K.height = j.at("h").get<int>();
-        K.fx = j.at("fx").get<float>();
-        K.fy = j.at("fy").get<float>();
-        K.cx = j.at("cx").get<float>();
-        K.cy = j.at("cy").get<float>();
-        scale = j.at("scale").get<double>();
-    } catch (const nlohmann::json::exception& e) {
-        throw IoError(cam, std::string("malformed cam_params.json: ") + e.what());
+    {
+        std::ifstream in(cam, std::ios::binary);
+        if (!in) throw IoError(cam, "cannot open the file");
+        std::stringstream text;
+        text << in.rdbuf();
+        ParseReplicaCamParams(text.str(), cam, &K, &scale);
     }
     seq.depth_K = seq.color_K = OverrideIntrinsics(options, K);
     seq.depth_encoding.kind = DepthEncoding::Kind::kScaled;
@@ -47,7 +79,8 @@ Sequence ReadReplica(const std::string& root, const ReaderOptions& options) {
         std::smatch m;
         const std::string name = e.path().filename().string();
         if (!std::regex_match(name, m, re)) continue;
-        (m[1].str() == "frame" ? color : depth)[std::stoll(m[2].str())] = e.path().string();
+        const long long number = ParseFrameNumber(m[2].str(), e.path().string());
+        (m[1].str() == "frame" ? color : depth)[number] = e.path().string();
     }
     for (const auto& [i, p] : depth) {
         seq.depth.push_back({NominalTimestamp(i, options.period_s), p});
@@ -59,23 +92,8 @@ Sequence ReadReplica(const std::string& root, const ReaderOptions& options) {
     seq.gt_depth = seq.depth;
     seq.gt_depth_encoding = seq.depth_encoding;
 
-    const std::string traj = (r / "traj.txt").string();
-    LineReader reader(traj);
-    std::vector<TimedPose> poses;
-    std::vector<std::string> tok;
-    long long index = 0;
-    while (reader.NextTokens(tok)) {
-        if (tok.size() != 16) reader.Fail("expected 16 numbers (a row-major 4x4)");
-        double m[16];
-        for (int k = 0; k < 16; ++k) {
-            if (!ParseFiniteDouble(tok[k], &m[k])) {
-                reader.Fail("bad or non-finite number '" + tok[k] + "'");
-            }
-        }
-        poses.push_back({NominalTimestamp(index++, options.period_s),
-                         PoseFromRowMajor4x4(m, traj, reader.line())});
-    }
-    seq.trajectory = Trajectory(std::move(poses));
+    LineReader reader((r / "traj.txt").string());
+    seq.trajectory = ParseReplicaTrajectory(reader, options.period_s);
     return seq;
 }
 

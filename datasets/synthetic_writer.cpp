@@ -53,29 +53,6 @@ void AppendF32Le(std::string* out, float v) {
     AppendU32Le(out, bits);
 }
 
-// Binary counterpart of WriteTextFileAtomic: temporary file in the same folder, then rename.
-void WriteBinaryFileAtomic(const std::string& path, const std::string& bytes) {
-    const std::string tmp = path + ".tmp";
-    {
-        std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
-        if (!os) throw IoError(path, "cannot open a temporary file for writing");
-        os.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-        os.flush();
-        if (!os) {
-            std::error_code ec;
-            fs::remove(tmp, ec);
-            throw IoError(path, "write failed");
-        }
-    }
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(tmp, ignored);
-        throw IoError(path, "cannot rename the temporary file: " + ec.message());
-    }
-}
-
 void CreateDirectories(const fs::path& dir) {
     std::error_code ec;
     fs::create_directories(dir, ec);
@@ -219,7 +196,7 @@ void SyntheticScene::WriteGroundTruthMesh(const std::string& ply_path,
         AppendU8(&bytes, 3);
         for (int k = 0; k < 3; ++k) AppendU32Le(&bytes, static_cast<std::uint32_t>(f[k]));
     }
-    WriteBinaryFileAtomic(ply_path, bytes);
+    WriteFileAtomic(ply_path, bytes);
 }
 
 SynthSummary WriteSyntheticSequence(const SynthOptions& options, const std::string& out_dir) {

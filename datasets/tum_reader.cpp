@@ -5,14 +5,10 @@
 #include "datasets/internal/readers_impl.h"
 
 namespace vantage::internal {
-namespace {
-
 namespace fs = std::filesystem;
 
-/// "timestamp filename" lists (rgb.txt, depth.txt).
-std::vector<StreamItem> ReadTumList(const std::string& root, const std::string& name) {
-    const std::string list = (fs::path(root) / name).string();
-    LineReader reader(list);
+std::vector<StreamItem> ParseTumList(LineReader& reader, const std::string& root,
+                                     bool require_files) {
     std::vector<StreamItem> items;
     std::vector<std::string> tok;
     while (reader.NextTokens(tok)) {
@@ -26,14 +22,14 @@ std::vector<StreamItem> ReadTumList(const std::string& root, const std::string& 
                         FormatNanosAsSeconds(items.back().t) + ")");
         }
         item.path = (fs::path(root) / tok[1]).string();
-        RequireFile(item.path, list, reader.line());
+        if (require_files) RequireFile(item.path, reader.path(), reader.line());
         items.push_back(std::move(item));
     }
     return items;
 }
 
-Trajectory ReadTumTrajectory(const std::string& path, bool flip_y) {
-    LineReader reader(path);
+Trajectory ParseTumTrajectory(LineReader& reader, bool flip_y) {
+    const std::string& path = reader.path();
     std::vector<TimedPose> samples;
     std::vector<std::string> tok;
     // S = diag(1, -1, 1): a camera with fy < 0 is a standard camera in the y-mirrored frame;
@@ -60,6 +56,20 @@ Trajectory ReadTumTrajectory(const std::string& path, bool flip_y) {
         samples.push_back(s);
     }
     return Trajectory(std::move(samples));
+}
+
+namespace {
+
+/// "timestamp filename" lists (rgb.txt, depth.txt).
+std::vector<StreamItem> ReadTumList(const std::string& root, const std::string& name) {
+    const std::string list = (fs::path(root) / name).string();
+    LineReader reader(list);
+    return ParseTumList(reader, root, /*require_files=*/true);
+}
+
+Trajectory ReadTumTrajectory(const std::string& path, bool flip_y) {
+    LineReader reader(path);
+    return ParseTumTrajectory(reader, flip_y);
 }
 
 PinholeIntrinsics Preset(const std::string& name) {

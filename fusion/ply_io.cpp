@@ -8,7 +8,6 @@
 // with shifts, so the code does not depend on the host's byte order.
 #include "fusion/mesh.h"
 
-#include <atomic>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -22,8 +21,8 @@
 #include <system_error>
 #include <vector>
 
-#include <unistd.h>
 
+#include "datasets/atomic_file.h"
 #include "datasets/error.h"
 
 namespace vantage {
@@ -44,38 +43,6 @@ void AppendF32Le(std::string* out, float f) {
     std::uint32_t bits = 0;
     std::memcpy(&bits, &f, sizeof(bits));
     AppendU32Le(out, bits);
-}
-
-/// "<path>.tmp<pid>_<n>": unique per process and per call, so concurrent writers never share a
-/// temporary file.
-std::string TempSibling(const std::string& path) {
-    static std::atomic<unsigned> counter{0};
-    std::ostringstream os;
-    os << path << ".tmp" << ::getpid() << "_" << counter++;
-    return os.str();
-}
-
-void WriteFileAtomic(const std::string& path, const std::string& bytes) {
-    const std::string tmp = TempSibling(path);
-    {
-        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-        if (!out) throw IoError(path, "cannot create the temporary file " + tmp);
-        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-        out.flush();
-        if (!out) {
-            out.close();
-            std::error_code ec;
-            fs::remove(tmp, ec);
-            throw IoError(path, "cannot write the temporary file " + tmp + " (disk full?)");
-        }
-    }
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) {
-        std::error_code ignored;
-        fs::remove(tmp, ignored);
-        throw IoError(path, "cannot rename the temporary file into place: " + ec.message());
-    }
 }
 
 // ---------------------------------------------------------------------------------------------

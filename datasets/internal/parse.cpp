@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 
 #include <Eigen/SVD>
@@ -12,15 +13,18 @@
 
 namespace vantage::internal {
 
-LineReader::LineReader(std::string path) : path_(std::move(path)), in_(path_) {
+LineReader::LineReader(std::string path)
+    : path_(std::move(path)), file_(std::make_unique<std::ifstream>(path_)), in_(file_.get()) {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path_, ec) || !in_) {
+    if (!std::filesystem::is_regular_file(path_, ec) || !*file_) {
         throw IoError(path_, "cannot open the file");
     }
 }
 
+LineReader::LineReader(std::istream& in, std::string name) : path_(std::move(name)), in_(&in) {}
+
 bool LineReader::Next(std::string& line) {
-    if (!std::getline(in_, line)) return false;
+    if (!std::getline(*in_, line)) return false;
     ++line_;
     while (!line.empty() && (line.back() == '\r' || line.back() == '\n')) line.pop_back();
     return true;
@@ -53,7 +57,7 @@ bool ParseSecondsToNanos(const std::string& text, Timestamp* nanos) {
     Timestamp whole = 0;
     int whole_digits = 0;
     for (; i < text.size() && std::isdigit(static_cast<unsigned char>(text[i])); ++i) {
-        if (++whole_digits > 10) return false;  // > 9999999999 s would overflow int64 ns
+        if (++whole_digits > 10) return false;  // also bounds `whole` before the check below
         whole = whole * 10 + (text[i] - '0');
     }
     Timestamp frac = 0;
@@ -70,6 +74,10 @@ bool ParseSecondsToNanos(const std::string& text, Timestamp* nanos) {
         }
     }
     if (i != text.size() || (whole_digits == 0 && frac_digits == 0)) return false;
+    // Beyond the bound whole * 10^9 could overflow int64 (9999999999 s would).
+    if (whole > kMaxFileTimestampSeconds || (whole == kMaxFileTimestampSeconds && frac > 0)) {
+        return false;
+    }
     for (int d = frac_digits; d < 9; ++d) frac *= 10;
     const Timestamp v = whole * kNanosPerSecond + frac;
     *nanos = negative ? -v : v;
@@ -95,6 +103,24 @@ bool ParseFiniteDouble(const std::string& text, double* value) {
     if (end != text.c_str() + text.size() || errno == ERANGE || !std::isfinite(v)) return false;
     *value = v;
     return true;
+}
+
+float CheckedFloat(double value, const std::string& file, const std::string& what) {
+    if (!std::isfinite(value) || std::abs(value) > std::numeric_limits<float>::max()) {
+        std::ostringstream os;
+        os << what << " = " << value << " is not a finite single-precision number";
+        throw IoError(file, os.str());
+    }
+    return static_cast<float>(value);
+}
+
+int CheckedImageSide(double value, const std::string& file, const std::string& what) {
+    if (!(value >= 1 && value <= (1 << 20)) || value != std::floor(value)) {
+        std::ostringstream os;
+        os << what << " = " << value << " is not an image size in pixels (1 .. 2^20)";
+        throw IoError(file, os.str());
+    }
+    return static_cast<int>(value);
 }
 
 Pose PoseFromRowMajor4x4(const double m[16], const std::string& file, int line, double tol) {
@@ -141,8 +167,8 @@ Pose PoseFromTum(const double v[7], const std::string& file, int line) {
 
 namespace {
 
-std::vector<double> ReadAllNumbers(const std::string& path, std::size_t expected) {
-    LineReader reader(path);
+std::vector<double> ReadAllNumbers(LineReader& reader, std::size_t expected) {
+    const std::string& path = reader.path();
     std::vector<double> values;
     std::vector<std::string> tokens;
     while (reader.NextTokens(tokens)) {
@@ -171,10 +197,10 @@ PinholeIntrinsics FromMatrix(const double k[9], int width, int height, const std
     const bool pinhole = k[1] == 0 && k[3] == 0 && k[6] == 0 && k[7] == 0 && k[8] == 1;
     if (!pinhole) throw IoError(path, "not a pinhole camera matrix [fx 0 cx; 0 fy cy; 0 0 1]");
     PinholeIntrinsics K;
-    K.fx = static_cast<float>(k[0]);
-    K.fy = static_cast<float>(k[4]);
-    K.cx = static_cast<float>(k[2]);
-    K.cy = static_cast<float>(k[5]);
+    K.fx = CheckedFloat(k[0], path, "fx");
+    K.fy = CheckedFloat(k[4], path, "fy");
+    K.cx = CheckedFloat(k[2], path, "cx");
+    K.cy = CheckedFloat(k[5], path, "cy");
     K.width = width;
     K.height = height;
     return K;
@@ -183,13 +209,28 @@ PinholeIntrinsics FromMatrix(const double k[9], int width, int height, const std
 }  // namespace
 
 Pose ReadPoseMatrixFile(const std::string& path) {
-    const std::vector<double> v = ReadAllNumbers(path, 16);
+    LineReader reader(path);
+    const std::vector<double> v = ReadAllNumbers(reader, 16);
     return PoseFromRowMajor4x4(v.data(), path, 1);
 }
 
+Pose ParsePoseMatrix(std::istream& in, const std::string& name) {
+    LineReader reader(in, name);
+    const std::vector<double> v = ReadAllNumbers(reader, 16);
+    return PoseFromRowMajor4x4(v.data(), name, 1);
+}
+
 PinholeIntrinsics ReadIntrinsicsMatrixFile(const std::string& path, int width, int height) {
-    const std::vector<double> v = ReadAllNumbers(path, 9);
+    LineReader reader(path);
+    const std::vector<double> v = ReadAllNumbers(reader, 9);
     return FromMatrix(v.data(), width, height, path);
+}
+
+PinholeIntrinsics ParseIntrinsicsMatrix(std::istream& in, const std::string& name, int width,
+                                        int height) {
+    LineReader reader(in, name);
+    const std::vector<double> v = ReadAllNumbers(reader, 9);
+    return FromMatrix(v.data(), width, height, name);
 }
 
 bool IsOpen3dCameraJson(const std::string& path) {
@@ -201,11 +242,17 @@ bool IsOpen3dCameraJson(const std::string& path) {
 }
 
 PinholeIntrinsics ReadOpen3dCameraJson(const std::string& path) {
-    std::ifstream in(path);
+    std::ifstream in(path, std::ios::binary);
     if (!in) throw IoError(path, "cannot open the file");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ParseOpen3dCameraJson(ss.str(), path);
+}
+
+PinholeIntrinsics ParseOpen3dCameraJson(const std::string& text, const std::string& path) {
     nlohmann::json j;
     try {
-        j = nlohmann::json::parse(in);
+        j = nlohmann::json::parse(text);
         const auto& m = j.at("intrinsic_matrix");
         if (!m.is_array() || m.size() != 9) {
             throw IoError(path, "\"intrinsic_matrix\" must hold 9 numbers");
@@ -214,7 +261,8 @@ PinholeIntrinsics ReadOpen3dCameraJson(const std::string& path) {
         double k[9];
         for (int c = 0; c < 3; ++c)
             for (int r = 0; r < 3; ++r) k[3 * r + c] = m.at(3 * c + r).get<double>();
-        return FromMatrix(k, j.at("width").get<int>(), j.at("height").get<int>(), path);
+        return FromMatrix(k, CheckedImageSide(j.at("width").get<double>(), path, "width"),
+                          CheckedImageSide(j.at("height").get<double>(), path, "height"), path);
     } catch (const nlohmann::json::exception& e) {
         throw IoError(path, std::string("malformed camera JSON: ") + e.what());
     }
