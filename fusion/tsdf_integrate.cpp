@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <sstream>
 #include <type_traits>
 #include <vector>
 
@@ -648,7 +649,9 @@ struct TsdfVolume::Scratch {
     tbb::enumerable_thread_specific<LeafSet> sets;
     std::vector<std::uint64_t> band;
     std::vector<FloatLeaf*> extra;
-    std::vector<LeafTask> tasks;
+    std::vector<LeafTask> tasks;  // fresh leaves first, then existing ones
+    std::vector<LeafTask> existing;
+    std::size_t n_fresh = 0;
     std::vector<LeafCount> counts;
 };
 
@@ -670,6 +673,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
                                                 << color->K.height);
         ValidatePose(color->world_from_cam, "TsdfVolume::Integrate colour pose");
     }
+    const bool origin_set_now = !origin_set_;
     if (!origin_set_) {
         // Snap to the voxel grid so that the volume frame's voxel centres are world voxel
         // centres of the same lattice whatever the first pose.
@@ -723,22 +727,29 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     openvdb::FloatGrid::Accessor weight_acc = weight_->getAccessor();
     std::unique_ptr<openvdb::Vec3SGrid::Accessor> color_acc;
     if (color_) color_acc = std::make_unique<openvdb::Vec3SGrid::Accessor>(color_->getAccessor());
+    // Fresh leaves first: tasks [0, n_fresh) are new leaves, the rest existing ones. Fresh
+    // leaves hold nothing yet, so they can be fused and dropped again without loss, which is
+    // what the memory cap needs.
     sc.tasks.clear();
+    sc.existing.clear();
     for (const std::uint64_t key : sc.band) {
         const Coord c = UnpackLeafOrigin(key);
         LeafTask t;
         t.tsdf = tsdf_acc.probeLeaf(c);
-        t.fresh = t.tsdf == nullptr;
-        if (t.fresh) {
+        if (t.tsdf) {
+            t.weight = weight_acc.probeLeaf(c);
+            if (color_acc) t.color = color_acc->probeLeaf(c);
+            sc.existing.push_back(t);
+        } else {
+            t.fresh = true;
             t.tsdf = tsdf_acc.touchLeaf(c);
             t.weight = weight_acc.touchLeaf(c);
             if (color_acc) t.color = color_acc->touchLeaf(c);
-        } else {
-            t.weight = weight_acc.probeLeaf(c);
-            if (color_acc) t.color = color_acc->probeLeaf(c);
+            sc.tasks.push_back(t);
         }
-        sc.tasks.push_back(t);
     }
+    sc.n_fresh = sc.tasks.size();
+    sc.tasks.insert(sc.tasks.end(), sc.existing.begin(), sc.existing.end());
     // Carving also visits the existing leaves in the frustum that the band did not name.
     if (options_.carve) {
         const float far = sc.pyramid.Tile(sc.pyramid.levels() - 1, 0, 0).hi + trunc;
@@ -778,43 +789,75 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     const Kernel kernel = options_.weighting == Weighting::kConstant
                               ? PickKernel<Weighting::kConstant>(options_.carve, use_color)
                               : PickKernel<Weighting::kLinearBehind>(options_.carve, use_color);
-    sc.counts.assign(sc.tasks.size(), LeafCount{});
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sc.tasks.size()),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                          for (std::size_t i = r.begin(); i < r.end(); ++i) {
-                              sc.counts[i] = kernel(ctx, sc.tasks[i]);
-                          }
-                      });
-
-    // 5. New leaves that no band voxel reached hold nothing: remove them again, so that free
-    //    space never stays allocated.
-    bool stole = false;
-    for (std::size_t i = 0; i < sc.tasks.size(); ++i) {
-        const LeafCount& n = sc.counts[i];
-        stats.voxels_updated += n.band + n.carved;
-        stats.voxels_carved += n.carved;
-        stats.voxels_visited += n.visited;
-        stats.leaves_updated += !n.culled;
-        const LeafTask& t = sc.tasks[i];
-        if (!t.fresh) continue;
-        if (n.band == 0) {
-            const Coord o = t.tsdf->origin();
-            // Through the root: Tree::stealNode clears every accessor of the tree per call.
-            delete tsdf_tree.root().stealNode<FloatLeaf>(o, tsdf_->background(), false);
-            delete weight_tree.root().stealNode<FloatLeaf>(o, 0.f, false);
-            if (color_tree) {
-                delete color_tree->root().stealNode<ColorLeaf>(o, openvdb::Vec3s(0.f), false);
+    // 5. (after the kernels) New leaves that no band voxel reached hold nothing: remove them
+    //    again, so that free space never stays allocated.
+    auto remove_empty_fresh = [&]() {
+        bool stole = false;
+        for (std::size_t i = 0; i < sc.tasks.size(); ++i) {
+            const LeafCount& n = sc.counts[i];
+            stats.voxels_updated += n.band + n.carved;
+            stats.voxels_carved += n.carved;
+            stats.voxels_visited += n.visited;
+            stats.leaves_updated += !n.culled;
+            const LeafTask& t = sc.tasks[i];
+            if (!t.fresh) continue;
+            if (n.band == 0) {
+                const Coord o = t.tsdf->origin();
+                // Through the root: Tree::stealNode clears every accessor of the tree per call.
+                delete tsdf_tree.root().stealNode<FloatLeaf>(o, tsdf_->background(), false);
+                delete weight_tree.root().stealNode<FloatLeaf>(o, 0.f, false);
+                if (color_tree) {
+                    delete color_tree->root().stealNode<ColorLeaf>(o, openvdb::Vec3s(0.f), false);
+                }
+                stole = true;
+            } else {
+                ++stats.leaves_allocated;
             }
-            stole = true;
-        } else {
-            ++stats.leaves_allocated;
         }
+        if (stole) {  // no accessor may keep a stolen leaf cached
+            tsdf_tree.clearAllAccessors();
+            weight_tree.clearAllAccessors();
+            if (color_tree) color_tree->clearAllAccessors();
+        }
+    };
+    sc.counts.assign(sc.tasks.size(), LeafCount{});
+    auto run = [&](std::size_t begin, std::size_t end) {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                                  sc.counts[i] = kernel(ctx, sc.tasks[i]);
+                              }
+                          });
+    };
+    run(0, sc.n_fresh);
+
+    // The memory cap, on the fresh leaves that did receive band voxels (those that did not are
+    // removed in step 5 anyway), before any existing voxel has changed.
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < sc.n_fresh; ++i) kept += sc.counts[i].band > 0;
+    const std::size_t max_leaves = MaxLeaves();
+    const std::size_t leaves_before = tsdf_tree.leafCount() - sc.n_fresh;
+    if (kept > 0 && (leaves_before > max_leaves || kept > max_leaves - leaves_before)) {
+        for (std::size_t i = 0; i < sc.n_fresh; ++i) sc.counts[i].band = 0;  // all removed below
+        stats.leaves_refused = kept;
+        if (options_.on_limit == LimitPolicy::kError) {
+            remove_empty_fresh();  // back to the volume of the previous frame
+            if (origin_set_now) origin_set_ = false;
+            std::ostringstream os;
+            os << "TsdfVolume::Integrate: frame " << frames_ << " needs " << kept
+               << " new leaves but the volume holds " << leaves_before << " of at most "
+               << max_leaves << " (FusionOptions::max_voxels = " << options_.max_voxels
+               << ", max_bytes = " << options_.max_bytes << ", " << BytesPerLeaf()
+               << " bytes per leaf); raise the cap, or use LimitPolicy::kFreeze to keep fusing "
+                  "into the existing leaves";
+            throw ResourceLimit(os.str());
+        }
+        // kFreeze: the frame's contribution to the new leaves is dropped with them.
+        for (std::size_t i = 0; i < sc.n_fresh; ++i) sc.counts[i] = LeafCount{};
     }
-    if (stole) {  // no accessor may keep a stolen leaf cached
-        tsdf_tree.clearAllAccessors();
-        weight_tree.clearAllAccessors();
-        if (color_tree) color_tree->clearAllAccessors();
-    }
+    run(sc.n_fresh, sc.tasks.size());
+
+    remove_empty_fresh();
     ++frames_;
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return stats;

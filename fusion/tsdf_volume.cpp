@@ -1,13 +1,14 @@
 #include "fusion/tsdf_volume.h"
 
-#include <atomic>
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <filesystem>
 #include <mutex>
 
-#include <unistd.h>
-
 #include <openvdb/io/File.h>
+
+#include "datasets/atomic_file.h"
 
 namespace vantage {
 namespace {
@@ -35,6 +36,16 @@ Weighting ParseWeighting(const std::string& name) {
     throw InvalidArgument("unknown weighting '" + name + "' (expected constant or linear)");
 }
 
+const char* ToString(LimitPolicy p) {
+    return p == LimitPolicy::kError ? "error" : "freeze";
+}
+
+LimitPolicy ParseLimitPolicy(const std::string& name) {
+    if (name == "error") return LimitPolicy::kError;
+    if (name == "freeze") return LimitPolicy::kFreeze;
+    throw InvalidArgument("unknown memory-limit policy '" + name + "' (expected error or freeze)");
+}
+
 void FusionOptions::Validate() const {
     VANTAGE_CHECK_ARG(std::isfinite(voxel_size_m) && voxel_size_m > 0,
                       "FusionOptions::voxel_size_m = " << voxel_size_m);
@@ -49,6 +60,8 @@ void FusionOptions::Validate() const {
                                                       << depth_min_m);
     VANTAGE_CHECK_ARG(std::isfinite(min_weight) && min_weight >= 0.f,
                       "FusionOptions::min_weight = " << min_weight);
+    VANTAGE_CHECK_ARG(on_limit == LimitPolicy::kError || on_limit == LimitPolicy::kFreeze,
+                      "FusionOptions::on_limit = " << static_cast<int>(on_limit));
 }
 
 TsdfVolume::TsdfVolume(const FusionOptions& options) : options_(options) {
@@ -104,8 +117,22 @@ VolumeStats TsdfVolume::Stats() const {
     return s;
 }
 
+std::size_t TsdfVolume::BytesPerLeaf() const {
+    using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+    using ColorLeaf = openvdb::Vec3STree::LeafNodeType;
+    return 2 * sizeof(FloatLeaf) + FloatLeaf::SIZE * sizeof(float) * 2 +
+           (color_ ? sizeof(ColorLeaf) + ColorLeaf::SIZE * sizeof(openvdb::Vec3s) : 0);
+}
+
+std::size_t TsdfVolume::MaxLeaves() const {
+    constexpr std::size_t kVoxelsPerLeaf = openvdb::FloatTree::LeafNodeType::SIZE;
+    std::size_t cap = std::numeric_limits<std::size_t>::max();
+    if (options_.max_voxels > 0) cap = std::min(cap, options_.max_voxels / kVoxelsPerLeaf);
+    if (options_.max_bytes > 0) cap = std::min(cap, options_.max_bytes / BytesPerLeaf());
+    return cap;
+}
+
 void TsdfVolume::Save(const std::string& path) const {
-    namespace fs = std::filesystem;
     auto tsdf = tsdf_->copyGrid();  // shares the tree; metadata on the copy only
     tsdf->insertMeta("vantage_voxel_size_m", openvdb::DoubleMetadata(options_.voxel_size_m));
     tsdf->insertMeta("vantage_trunc_voxels", openvdb::FloatMetadata(options_.trunc_voxels));
@@ -122,24 +149,16 @@ void TsdfVolume::Save(const std::string& path) const {
     tsdf->insertMeta("vantage_frames", openvdb::Int64Metadata(static_cast<int64_t>(frames_)));
     openvdb::GridPtrVec grids{tsdf, weight_};
     if (color_) grids.push_back(color_);
-    static std::atomic<unsigned> counter{0};
-    const std::string tmp = path + ".tmp" + std::to_string(::getpid()) + "_" +
-                            std::to_string(counter++);
-    try {
-        openvdb::io::File file(tmp);
-        file.write(grids);
-        file.close();
-    } catch (const openvdb::Exception& e) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        throw IoError(path, std::string("cannot write the volume: ") + e.what());
-    }
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) {
-        fs::remove(tmp, ec);
-        throw IoError(path, "cannot rename the finished temporary file into place");
-    }
+    WriteFileAtomicWith(path, [&grids, &path](const std::string& tmp) {
+        try {
+            openvdb::io::File file(tmp);
+            file.write(grids);
+            file.close();
+        } catch (const openvdb::Exception& e) {
+            throw IoError(path, std::string("cannot write the volume: ") + e.what());
+        }
+        return true;
+    });
 }
 
 TsdfVolume TsdfVolume::Load(const std::string& path) {

@@ -22,6 +22,15 @@ enum class Weighting {
 };
 
 /// Options of a TsdfVolume (units in the names).
+/// What Integrate does with a frame whose new leaves would take the volume past its memory cap.
+enum class LimitPolicy {
+    kError,   // throw vantage::ResourceLimit before changing anything (the volume stays as it
+              // was after the previous frame, ready to be meshed or saved)
+    kFreeze,  // fuse the frame into the leaves that exist and allocate none: the map stops
+              // growing, what it holds keeps being refined, and IntegrationStats counts the
+              // leaves refused
+};
+
 struct FusionOptions {
     double voxel_size_m = 0.01;     // edge of a voxel, m, > 0
     float trunc_voxels = 4.f;       // truncation distance in voxels, [1, 32]
@@ -35,6 +44,13 @@ struct FusionOptions {
                                     // band are updated as free space; never allocates or
                                     // activates a voxel
     bool integrate_color = true;    // keep a colour grid
+    // Memory cap (0 = none): the volume never holds more than this many allocated voxels
+    // (8^3 per leaf) or bytes of leaf data (TsdfVolume::BytesPerLeaf each: 80-95% of the grids'
+    // memory, the tree's internal nodes come on top). What a frame that would cross the cap
+    // does: on_limit.
+    std::size_t max_voxels = 0;
+    std::size_t max_bytes = 0;
+    LimitPolicy on_limit = LimitPolicy::kError;
 
     /// Truncation distance in metres.
     double trunc_m() const { return trunc_voxels * voxel_size_m; }
@@ -50,6 +66,7 @@ struct IntegrationStats {
     std::size_t voxels_updated = 0;     // voxels whose value changed (band + carved)
     std::size_t voxels_carved = 0;      // of those, free-space updates in front of the band
     std::size_t voxels_visited = 0;     // voxels projected into the image (the kernel's work)
+    std::size_t leaves_refused = 0;     // band leaves not allocated under LimitPolicy::kFreeze
     double seconds = 0;                 // wall time of the call
 };
 
@@ -102,6 +119,11 @@ class TsdfVolume {
     openvdb::FloatGrid::ConstPtr weight_ptr() const { return weight_; }
 
     VolumeStats Stats() const;
+    /// Bytes of one leaf position across the grids (tsdf, weight and, with colour, colour leaf
+    /// nodes): the unit of FusionOptions::max_bytes.
+    std::size_t BytesPerLeaf() const;
+    /// The most leaves the memory cap allows (SIZE_MAX without a cap).
+    std::size_t MaxLeaves() const;
     std::size_t frames_integrated() const { return frames_; }
 
     /// Writes the grids to a .vdb file with the options and origin as grid metadata. The grid
@@ -126,6 +148,10 @@ class TsdfVolume {
 };
 
 const char* ToString(Weighting w);
+/// "error" / "freeze".
+const char* ToString(LimitPolicy p);
+/// @throws vantage::InvalidArgument on an unknown name.
+LimitPolicy ParseLimitPolicy(const std::string& name);
 /// @throws vantage::InvalidArgument on an unknown name.
 Weighting ParseWeighting(const std::string& name);
 

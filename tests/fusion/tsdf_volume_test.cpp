@@ -1,5 +1,6 @@
 #include "fusion/tsdf_volume.h"
 
+#include <limits>
 #include <map>
 #include <random>
 #include <set>
@@ -486,6 +487,91 @@ TEST(TsdfVolume, BadInputThrowsAndEmptyInputDoesNoHarm) {
     f.world_from_cam.linear() *= 2;
     EXPECT_THROW(vol.Integrate(f), InvalidArgument);
     EXPECT_THROW(vol.SetOrigin(Eigen::Vector3d::Zero()), InvalidArgument);
+}
+
+// The memory cap: kError refuses the frame that would cross it and leaves the volume exactly as
+// it was; kFreeze keeps refining the existing leaves and allocates none; both hold the cap.
+TEST(TsdfVolume, MemoryCapErrorLeavesTheVolumeUnchanged) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 6);
+    TsdfVolume probe(Options());
+    probe.Integrate(Frame(scene, K, poses[0]));
+    const std::size_t first = probe.Stats().leaves;
+    ASSERT_GT(first, 10u);
+
+    FusionOptions o = Options();
+    o.max_voxels = (first + 2) * 512;  // room for the first frame only
+    TsdfVolume v(o);
+    EXPECT_EQ(v.MaxLeaves(), first + 2);
+    v.Integrate(Frame(scene, K, poses[0]));
+    const auto before = Dump(v);
+    const TriangleMesh mesh_before = ExtractMesh(v);
+    const std::size_t frames_before = v.frames_integrated();
+    try {
+        v.Integrate(Frame(scene, K, poses[2]));  // 120 degrees round: needs many new leaves
+        FAIL() << "no ResourceLimit";
+    } catch (const ResourceLimit& e) {
+        EXPECT_NE(std::string(e.what()).find("max_voxels"), std::string::npos) << e.what();
+    }
+    EXPECT_TRUE(Dump(v) == before);
+    EXPECT_EQ(v.frames_integrated(), frames_before);
+    EXPECT_EQ(ExtractMesh(v).vertices.size(), mesh_before.vertices.size());
+    // The same view again needs no new leaf: still accepted.
+    EXPECT_EQ(v.Integrate(Frame(scene, K, poses[0])).leaves_allocated, 0u);
+}
+
+TEST(TsdfVolume, MemoryCapFreezeRefinesExistingLeavesOnly) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 6);
+    FusionOptions o = Options();
+    TsdfVolume probe(o);
+    probe.Integrate(Frame(scene, K, poses[0]));
+    const std::size_t first = probe.Stats().leaves;
+
+    o.on_limit = LimitPolicy::kFreeze;
+    o.max_bytes = first * probe.BytesPerLeaf();  // exactly the first frame's leaves
+    TsdfVolume v(o);
+    EXPECT_EQ(v.MaxLeaves(), first);
+    v.Integrate(Frame(scene, K, poses[0]));
+    ASSERT_EQ(v.Stats().leaves, first);
+    const auto before = Dump(v);
+    const IntegrationStats st = v.Integrate(Frame(scene, K, poses[1]));
+    EXPECT_GT(st.leaves_refused, 0u);
+    EXPECT_EQ(st.leaves_allocated, 0u);
+    EXPECT_GT(st.voxels_updated, 0u);  // the overlap with the first view is still fused
+    EXPECT_EQ(v.Stats().leaves, first);
+    const auto after = Dump(v);
+    std::size_t changed = 0;
+    for (const auto& [k, val] : after) changed += !before.count(k) || before.at(k) != val;
+    EXPECT_GT(changed, 0u);
+    // Without a cap the same two frames allocate more: the cap did bind.
+    TsdfVolume free_volume(Options());
+    free_volume.Integrate(Frame(scene, K, poses[0]));
+    free_volume.Integrate(Frame(scene, K, poses[1]));
+    EXPECT_GT(free_volume.Stats().leaves, first);
+}
+
+TEST(TsdfVolume, MemoryCapOptionsAreValidated) {
+    EXPECT_EQ(ParseLimitPolicy("error"), LimitPolicy::kError);
+    EXPECT_EQ(ParseLimitPolicy("freeze"), LimitPolicy::kFreeze);
+    EXPECT_THROW(ParseLimitPolicy("prune"), InvalidArgument);
+    FusionOptions o = Options();
+    o.on_limit = static_cast<LimitPolicy>(7);
+    EXPECT_THROW(o.Validate(), InvalidArgument);
+    TsdfVolume none(Options());
+    EXPECT_EQ(none.MaxLeaves(), std::numeric_limits<std::size_t>::max());
+    FusionOptions tiny = Options();
+    tiny.max_voxels = 100;  // less than one leaf: nothing can be allocated
+    TsdfVolume v(tiny);
+    EXPECT_EQ(v.MaxLeaves(), 0u);
+    const AnalyticScene scene = SphereScene();
+    EXPECT_THROW(v.Integrate(Frame(scene, testing::SmallCamera(),
+                                   LookAt(Eigen::Vector3d::Zero(), scene.spheres[0].centre))),
+                 ResourceLimit);
+    EXPECT_EQ(v.Stats().leaves, 0u);
+    EXPECT_EQ(v.frames_integrated(), 0u);
 }
 
 }  // namespace
