@@ -15,6 +15,7 @@
 
 #include "apps/cli.h"
 #include "apps/stats.h"
+#include "apps/view_options.h"
 #include "apps/restore_command.h"
 #include "datasets/image_io.h"
 #include "datasets/calibration_files.h"
@@ -46,23 +47,6 @@ cv::Mat1f Luma(const ColorImage& c) {
     cv::Mat1f f;
     g.convertTo(f, CV_32F);
     return f;
-}
-
-// The parsed comma list of n finite numbers of a flag.
-std::vector<double> ParseNumbers(const std::string& text, std::size_t n, const std::string& flag) {
-    std::vector<double> out;
-    std::string item;
-    std::istringstream is(text);
-    while (std::getline(is, item, ',')) {
-        double v = 0;
-        char* end = nullptr;
-        v = std::strtod(item.c_str(), &end);
-        VANTAGE_CHECK_ARG(!item.empty() && end == item.c_str() + item.size() && std::isfinite(v),
-                          flag << " '" << text << "': '" << item << "' is not a number");
-        out.push_back(v);
-    }
-    VANTAGE_CHECK_ARG(out.size() == n, flag << " '" << text << "': need " << n << " numbers");
-    return out;
 }
 
 void WriteWeights(const std::string& path, const cv::Mat1f& g) {
@@ -165,9 +149,7 @@ nlohmann::json RunDibr(const DibrArgs& args) {
 
     const fs::path out(args.out_dir);
     const std::string summary_path = (out / "summary.json").string();
-    if (!args.overwrite && fs::exists(summary_path)) {
-        throw IoError(summary_path, "exists (pass --overwrite to replace it)");
-    }
+    PrepareOutputDir(args.out_dir, args.overwrite);
     std::error_code ec;
     for (const char* sub : {"color", "depth"}) fs::create_directories(out / sub, ec);
     if (args.save_stages) fs::create_directories(out / "stages", ec);
@@ -358,29 +340,12 @@ nlohmann::json RunDibr(const DibrArgs& args) {
 
 void RegisterDibrCommand(CLI::App& app, CommandSet& set) {
     auto args = std::make_shared<DibrArgs>();
-    auto format = std::make_shared<std::string>("auto");
-    auto protocol = std::make_shared<std::string>("integrated");
-    auto eye = std::make_shared<std::string>();
-    auto screen = std::make_shared<std::string>();
-    auto size = std::make_shared<std::string>();
+    auto text = std::make_shared<ViewFlagText>();
     auto offset = std::make_shared<int>(1);
-    auto method = std::make_shared<std::string>("contour");
-    auto backend = std::make_shared<std::string>("cpu");
-    auto split = std::make_shared<std::string>("absolute");
     auto* cmd = app.add_subcommand(
         "dibr", "The view through the tablet: restore, warp to the eye's off-axis camera, fill "
                 "the disocclusions");
-    cmd->add_option("DATASET", args->dataset, "Dataset folder")->required();
-    cmd->add_option("--out", args->out_dir, "Output folder (color/, depth/, summary.json)")
-        ->required();
-    AddReaderOptions(cmd, &args->reader, format.get());
-    cmd->add_option("--protocol", *protocol, "Depth: single|integrated|carved")
-        ->capture_default_str();
-    cmd->add_option("--eye", *eye,
-                    "Eye X,Y,Z in the screen frame, m (x right, y up, z towards the user; "
-                    "default 0,0,0.15)");
-    cmd->add_option("--screen", *screen,
-                    "Screen W_M,H_M,W_PX,H_PX (default 0.1512,0.0945 m at the output size)");
+    AddViewOptions(cmd, args.get(), text.get());
     auto* off = cmd->add_option("--target-offset", *offset,
                                 "Render each frame into the pose and camera of the frame K "
                                 "earlier (K <= 0, e.g. -2)");
@@ -389,47 +354,12 @@ void RegisterDibrCommand(CLI::App& app, CommandSet& set) {
     cmd->add_option("--target-intrinsics", args->target_intrinsics_file,
                     "Its intrinsics (3x3 text at the output size, or Open3D JSON)");
     off->excludes(pose);
-    cmd->add_option("--size", *size, "Process and render at WxH (centre crop, then resample)");
-    cmd->add_option("--disocclusion", *method, "contour|depth-aware")->capture_default_str();
-    cmd->add_option("--backend", *backend, "Warp back end: cpu|osmesa")->capture_default_str();
-    cmd->add_option("--split", *split, "Mesh split rule: absolute|relative")->capture_default_str();
-    cmd->add_option("--split-threshold", args->synthesis.warp.split_threshold_m,
-                    "Absolute split threshold, m")
-        ->capture_default_str();
     cmd->add_flag("--history", args->history,
                   "Fill disocclusions from a raycast of the fused volume first");
     cmd->add_flag("--save-stages", args->save_stages, "Also write the intermediate images");
-    cmd->add_option("--stride", args->stride, "An output every K-th depth frame")
-        ->capture_default_str();
-    cmd->add_option("--max-frames", args->max_frames, "Output frames (0 = all)")
-        ->capture_default_str();
-    cmd->add_flag("--overwrite", args->overwrite, "Replace existing outputs");
-    cmd->add_flag("--quiet", args->quiet, "No progress output");
-    set.Add(cmd, [args, format, protocol, eye, screen, size, offset, off, method, backend, split] {
-        ApplyReaderFormat(*format, &args->reader);
-        args->depth.protocol = ParseDepthProtocol(*protocol);
-        if (!eye->empty()) {
-            const auto e = ParseNumbers(*eye, 3, "--eye");
-            args->eye_in_screen_m = {e[0], e[1], e[2]};
-        }
-        if (!screen->empty()) {
-            const auto s = ParseNumbers(*screen, 4, "--screen");
-            args->screen.width_m = s[0];
-            args->screen.height_m = s[1];
-            VANTAGE_CHECK_ARG(s[2] == std::floor(s[2]) && s[3] == std::floor(s[3]) && s[2] > 0 &&
-                                  s[3] > 0 && s[2] < 1e5 && s[3] < 1e5,
-                              "--screen '" << *screen << "': pixel counts must be positive integers");
-            args->screen.width_px = static_cast<int>(s[2]);
-            args->screen.height_px = static_cast<int>(s[3]);
-            args->screen_px_given = true;
-        }
-        if (!size->empty()) {
-            std::tie(args->depth.width, args->depth.height) = ParseImageSize(*size, "--size");
-        }
+    set.Add(cmd, [args, text, offset, off] {
+        ApplyViewOptions(*text, args.get());
         if (off->count() > 0) args->target_offset = *offset;
-        args->synthesis.disocclusion.method = ParseDisocclusionMethod(*method);
-        args->synthesis.warp.backend = ParseWarpBackend(*backend);
-        args->synthesis.warp.split_rule = ParseSplitRule(*split);
         const auto j = RunDibr(*args);
         std::cout << "dibr: " << j["frames"] << " views (" << j["protocol"].get<std::string>()
                   << ", pipeline " << j["frames_per_second"]["pipeline"].get<double>()
