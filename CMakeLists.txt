@@ -12,6 +12,18 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(VANTAGE_WERROR "Treat warnings as errors (CI)" OFF)
 option(VANTAGE_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VANTAGE_WITH_OPEN3D "Build the Open3D 0.16 benchmark peer (scripts/bench-fusion.sh)" OFF)
+set(VANTAGE_SANITIZE "" CACHE STRING
+    "Sanitizers for every target: address,undefined or thread (scripts/test-sanitizers.sh)")
+
+if(VANTAGE_SANITIZE)
+  # UBSan findings abort (so CTest sees them); frame pointers keep the reports readable.
+  set(vantage_san_flags -fsanitize=${VANTAGE_SANITIZE} -fno-omit-frame-pointer)
+  if(VANTAGE_SANITIZE MATCHES "undefined")
+    list(APPEND vantage_san_flags -fno-sanitize-recover=undefined)
+  endif()
+  add_compile_options(${vantage_san_flags})
+  add_link_options(-fsanitize=${VANTAGE_SANITIZE})
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -13,6 +13,9 @@ add_library(vantage_cli STATIC
   bench_restore_command.cpp
   dibr_command.cpp
   bench_dibr_command.cpp
+  view_options.cpp
+  stream_pipeline.cpp
+  stream_command.cpp
 )
 target_include_directories(vantage_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(vantage_cli PRIVATE ${VANTAGE_WARNING_FLAGS})

@@ -51,6 +51,7 @@ struct BenchFusionArgs {
     float trunc_voxels = 4.f;
     int max_frames = 300;  // depth frames per run, 0 = all
     std::string out_dir = "out/bench/fusion";
+    bool overwrite = false;
     std::string peer;  // open3d_fusion_peer; "" = next to this binary
     std::vector<std::string> peer_engines = {"legacy"};
     int peer_threads = 2;            // OMP_NUM_THREADS of the peer
@@ -192,7 +193,7 @@ json RunBenchFusion(const BenchFusionArgs& args) {
         notes.push_back("Open3D peer not found at " + peer +
                         " (configure with -DVANTAGE_WITH_OPEN3D=ON, or pass --peer): vantage only");
     }
-    fs::create_directories(args.out_dir);
+    PrepareOutputDir(args.out_dir, args.overwrite);
 
     // Datasets: the built-in scene (written once under OUT/scene) and folders.
     std::vector<std::string> datasets = args.datasets;
@@ -466,6 +467,8 @@ void RegisterBenchFusion(CLI::App& bench, CommandSet& set) {
         ->capture_default_str();
     cmd->add_option("--out", args->out_dir, "Output folder (fusion.json, fusion.md, runs/)")
         ->capture_default_str();
+    cmd->add_flag("--overwrite", args->overwrite,
+                  "Replace the results of an earlier run in --out (its built-in scene is reused)");
     cmd->add_option("--peer", args->peer,
                     "open3d_fusion_peer executable (default: bench/open3d_fusion_peer next to "
                     "this binary)");

@@ -37,6 +37,7 @@ struct BenchRaycastArgs {
     std::string dataset;  // "" = the built-in scene, written to out_dir/scene
     ReaderOptions reader;
     std::string out_dir = "out/bench/raycast";
+    bool overwrite = false;
     double voxel_size_m = 0.01;
     int max_fused = 0;          // depth frames fused, 0 = all
     int poses = 10;             // colour poses rendered
@@ -76,8 +77,7 @@ DepthImage OpenVdbRaycast(const TsdfVolume& v, const PinholeIntrinsics& K, const
 nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
     VANTAGE_CHECK_ARG(a.poses > 0 && a.repeats > 0 && a.max_fused >= 0 && a.peer_poses >= 0,
                       "bench raycast: --poses, --repeats > 0, --frames, --peer-poses >= 0");
-    std::error_code ec;
-    fs::create_directories(a.out_dir, ec);
+    PrepareOutputDir(a.out_dir, a.overwrite);
     std::string dataset = a.dataset;
     if (dataset.empty()) {
         dataset = (fs::path(a.out_dir) / "scene").string();
@@ -282,6 +282,8 @@ void RegisterBenchRaycast(CLI::App& bench, CommandSet& set) {
     cmd->add_option("DATASET", args->dataset, "Dataset folder (default: the built-in scene)");
     AddReaderOptions(cmd, &args->reader, format.get());
     cmd->add_option("--out", args->out_dir, "Output folder (raycast.json)")->capture_default_str();
+    cmd->add_flag("--overwrite", args->overwrite,
+                  "Replace the results of an earlier run in --out (its built-in scene is reused)");
     cmd->add_option("--voxel-size", args->voxel_size_m, "Voxel size, metres")
         ->capture_default_str();
     cmd->add_option("--frames", args->max_fused, "Depth frames fused (0 = all)")

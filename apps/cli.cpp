@@ -1,5 +1,8 @@
 #include "apps/cli.h"
 
+#include "apps/stream_command.h"
+
+#include <filesystem>
 #include <sstream>
 
 #ifndef VANTAGE_GIT_REVISION
@@ -73,6 +76,54 @@ std::pair<int, int> ParseImageSize(const std::string& text, const std::string& f
         (is >> w >> x >> h) && x == 'x' && is.eof() && w > 0 && h > 0,
         flag << " must be WxH with positive sizes, e.g. 640x480, not '" << text << "'");
     return {w, h};
+}
+
+void RegisterAllCommands(CLI::App& app, CommandSet& commands) {
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "vantage 0.1.0");
+    app.set_config("--config", "", "Read options from a TOML or INI file")
+            ->check(CLI::ExistingFile);
+    app.allow_config_extras(CLI::config_extras_mode::error);
+    RegisterSynthCommand(app, commands);
+    RegisterInfoCommand(app, commands);
+    RegisterReconstructCommand(app, commands);
+    RegisterDepthCommand(app, commands);
+    RegisterRestoreCommand(app, commands);
+    RegisterReportCommand(app, commands);
+    RegisterDibrCommand(app, commands);
+    RegisterStreamCommand(app, commands);
+    auto* eval = app.add_subcommand("eval", "Evaluate outputs against ground truth");
+    eval->require_subcommand(1);
+    RegisterEvalCommands(*eval, commands);
+    auto* bench = app.add_subcommand("bench", "Benchmarks: vantage and its peers on the same data");
+    bench->require_subcommand(1);
+    RegisterBenchFusion(*bench, commands);
+    RegisterBenchRaycast(*bench, commands);
+    RegisterBenchRestore(*bench, commands);
+    RegisterBenchDibr(*bench, commands);
+}
+
+void PrepareOutputDir(const std::string& dir, bool overwrite) {
+    namespace fs = std::filesystem;
+    VANTAGE_CHECK_ARG(!dir.empty(), "--out is required");
+    std::error_code ec;
+    if (fs::exists(dir, ec)) {
+        if (!fs::is_directory(dir, ec)) throw IoError(dir, "--out exists and is not a folder");
+        if (!overwrite) {
+            fs::directory_iterator it(dir, ec);
+            if (ec) throw IoError(dir, "cannot read the output folder: " + ec.message());
+            if (it != fs::directory_iterator()) {
+                throw IoError(dir, "the output folder holds earlier results (" +
+                                       it->path().filename().string() +
+                                       ", ...): pass --overwrite to replace them, or choose "
+                                       "another --out");
+            }
+        }
+    }
+    fs::create_directories(dir, ec);
+    if (ec || !fs::is_directory(dir)) {
+        throw IoError(dir, "cannot create the output folder: " + ec.message());
+    }
 }
 
 }  // namespace vantage::apps

@@ -50,6 +50,20 @@ std::string BuildType();
 /// Parses "WxH" (e.g. 640x480). @throws vantage::InvalidArgument naming the flag.
 std::pair<int, int> ParseImageSize(const std::string& text, const std::string& flag);
 
+/// The output policy of every command that writes a folder: a run never destroys the results of
+/// an earlier one unless the user passes --overwrite. dir must be missing or empty; with
+/// overwrite it may hold anything, and each file the run writes replaces its namesake atomically
+/// (files of the earlier run that this run does not write are left alone: the new index and
+/// summary list exactly the new ones). Creates dir.
+/// @throws vantage::InvalidArgument if dir is empty; vantage::IoError naming dir (and a file
+///         found in it) if it holds results and overwrite is false, or cannot be created.
+void PrepareOutputDir(const std::string& dir, bool overwrite);
+
+/// Sets up the whole `vantage` command line on app: version flag, `--config FILE` (TOML/INI,
+/// one [subcommand] section per command; the command line wins over the file; an unknown key
+/// is an error) and every subcommand. main() and the config-file fuzz target share it.
+void RegisterAllCommands(CLI::App& app, CommandSet& set);
+
 // One per command file.
 void RegisterSynthCommand(CLI::App& app, CommandSet& set);
 void RegisterInfoCommand(CLI::App& app, CommandSet& set);

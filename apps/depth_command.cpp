@@ -31,11 +31,6 @@ nlohmann::json RunOne(const Sequence& seq,
                       const std::string& dir) {
     const std::string index_path = (fs::path(dir) / "index.txt").string();
     const std::string summary_path = (fs::path(dir) / "summary.json").string();
-    if (!args.overwrite) {
-        for (const auto& p : {index_path, summary_path}) {
-            if (fs::exists(p)) throw IoError(p, "exists (pass --overwrite to replace it)");
-        }
-    }
     std::error_code ec;
     fs::create_directories(fs::path(dir) / "depth", ec);
     if (ec) throw IoError(dir, "cannot create the output folder: " + ec.message());
@@ -190,6 +185,7 @@ nlohmann::json RunDepth(const DepthArgs& args) {
     VANTAGE_CHECK_ARG(args.max_frames >= 0, "--max-frames = " << args.max_frames);
     VANTAGE_CHECK_ARG(!args.protocols.empty(), "--protocol names no protocol");
     args.options.fusion.Validate();
+    PrepareOutputDir(args.out_dir, args.overwrite);
     const Sequence seq = OpenSequence(args.dataset, args.reader);
     nlohmann::json out;
     out["protocols"] = nlohmann::json::array();

@@ -9,26 +9,8 @@
 int main(int argc, char** argv) {
     namespace va = vantage::apps;
     CLI::App app{"vantage: RGB-D video to the view through a tablet held as a window"};
-    app.require_subcommand(1);
-    app.set_version_flag("--version", "vantage 0.1.0");
-
     va::CommandSet commands;
-    va::RegisterSynthCommand(app, commands);
-    va::RegisterInfoCommand(app, commands);
-    va::RegisterReconstructCommand(app, commands);
-    va::RegisterDepthCommand(app, commands);
-    va::RegisterRestoreCommand(app, commands);
-    va::RegisterReportCommand(app, commands);
-    va::RegisterDibrCommand(app, commands);
-    auto* eval = app.add_subcommand("eval", "Evaluate outputs against ground truth");
-    eval->require_subcommand(1);
-    va::RegisterEvalCommands(*eval, commands);
-    auto* bench = app.add_subcommand("bench", "Benchmarks: vantage and its peers on the same data");
-    bench->require_subcommand(1);
-    va::RegisterBenchFusion(*bench, commands);
-    va::RegisterBenchRaycast(*bench, commands);
-    va::RegisterBenchRestore(*bench, commands);
-    va::RegisterBenchDibr(*bench, commands);
+    va::RegisterAllCommands(app, commands);
 
     try {
         app.parse(argc, argv);

@@ -9,6 +9,7 @@
 #include <iostream>
 #include <memory>
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -25,7 +26,8 @@ nlohmann::json FusionJson(const FusionOptions& o) {
             {"weighting", ToString(o.weighting)}, {"max_weight", o.max_weight},
             {"depth_min_m", o.depth_min_m},     {"depth_max_m", o.depth_max_m},
             {"min_weight", o.min_weight},       {"carve", o.carve},
-            {"integrate_color", o.integrate_color}};
+            {"integrate_color", o.integrate_color}, {"max_voxels", o.max_voxels},
+            {"max_bytes", o.max_bytes},         {"on_limit", ToString(o.on_limit)}};
 }
 
 class Progress {
@@ -70,15 +72,8 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     const std::string mesh_path = (fs::path(args.out_dir) / "mesh.ply").string();
     const std::string vdb_path = (fs::path(args.out_dir) / "tsdf.vdb").string();
     const std::string summary_path = (fs::path(args.out_dir) / "summary.json").string();
-    if (!args.overwrite) {
-        for (const auto& p : {mesh_path, vdb_path, summary_path}) {
-            if (fs::exists(p)) throw IoError(p, "exists (pass --overwrite to replace it)");
-        }
-    }
+    PrepareOutputDir(args.out_dir, args.overwrite);
     const Sequence seq = OpenSequence(args.dataset, args.reader);
-    std::error_code ec;
-    fs::create_directories(args.out_dir, ec);
-    if (ec) throw IoError(args.out_dir, "cannot create the output folder");
 
     // Depth frames to fuse, and the colour frame paired with each (nearest within the window).
     std::vector<std::size_t> picked;
@@ -100,6 +95,8 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     std::vector<double> integrate_ms;
     std::size_t fused = 0, dropped = 0, with_color = 0;
     double sum_leaves = 0, sum_voxels = 0, sum_carved = 0, sum_new = 0;
+    std::size_t leaves_refused = 0;
+    std::string stopped;  // why fusion stopped early (the memory cap), "" = it did not
     Progress progress(picked.size(), args.progress_every, args.quiet);
     const auto t0 = std::chrono::steady_clock::now();
     for (std::size_t k = 0; k < picked.size(); ++k) {
@@ -112,7 +109,15 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
         }
         std::optional<ColorFrame> color;
         if (color_of[i] >= 0) color = seq.LoadColorFrame(static_cast<std::size_t>(color_of[i]));
-        const IntegrationStats st = volume.Integrate(*frame, color ? &*color : nullptr);
+        IntegrationStats st;
+        try {
+            st = volume.Integrate(*frame, color ? &*color : nullptr);
+        } catch (const ResourceLimit& e) {
+            // The volume is as it was after the previous frame: mesh and save it below.
+            stopped = "depth frame " + std::to_string(i) + ": " + e.what();
+            break;
+        }
+        leaves_refused += st.leaves_refused;
         integrate_ms.push_back(st.seconds * 1e3);
         sum_leaves += st.leaves_updated;
         sum_voxels += st.voxels_updated;
@@ -124,6 +129,7 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     }
     const double total_s =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (fused == 0 && !stopped.empty()) throw ResourceLimit("reconstruct stopped at " + stopped);
     if (fused == 0) throw IoError(seq.root, "no depth frame has a pose: nothing to fuse");
 
     const auto tm = std::chrono::steady_clock::now();
@@ -164,7 +170,14 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     j["mesh"] = {{"vertices", mesh.vertices.size()}, {"triangles", mesh.triangles.size()}};
     j["peak_rss_bytes"] = PeakRssBytes();
     j["outputs"] = {{"mesh", mesh_path}, {"tsdf", vdb_path}};
+    j["leaves_refused_by_memory_cap"] = leaves_refused;
+    j["stopped_early"] = stopped.empty() ? nlohmann::json() : nlohmann::json(stopped);
     WriteTextFileAtomic(summary_path, j.dump(2) + "\n");
+    if (!stopped.empty()) {
+        throw ResourceLimit("reconstruct stopped at " + stopped + "; the " + std::to_string(fused) +
+                            " frames fused before it are in " + mesh_path + ", " + vdb_path +
+                            " and " + summary_path);
+    }
     return j;
 }
 
@@ -216,6 +229,21 @@ void AddFusionOptions(CLI::App* cmd, FusionOptions* f, std::string* weighting) {
             ->capture_default_str();
     cmd->add_option("--max-weight", f->max_weight, "Weight cap (0 = none)")->capture_default_str();
     cmd->add_option("--min-weight", f->min_weight, "Voxels with weight <= this are not meshed")
+            ->capture_default_str();
+    cmd->add_option("--max-voxels", f->max_voxels,
+                    "Memory cap: most allocated voxels of the volume (0 = none)")
+            ->capture_default_str();
+    cmd->add_option_function<double>(
+            "--max-memory-mb",
+            [f](double mb) { f->max_bytes = static_cast<std::size_t>(mb * 1024.0 * 1024.0); },
+            "Memory cap: most MiB of voxel data in the volume (0 = none)")
+            ->check(CLI::NonNegativeNumber);
+    const std::map<std::string, LimitPolicy> policies{{"error", LimitPolicy::kError},
+                                                      {"freeze", LimitPolicy::kFreeze}};
+    cmd->add_option("--on-limit", f->on_limit,
+                    "At the memory cap: error (stop; what was fused is still written) or freeze "
+                    "(keep refining the existing voxels, allocate no more)")
+            ->transform(CLI::CheckedTransformer(policies))
             ->capture_default_str();
 }
 

@@ -63,6 +63,8 @@ nlohmann::json ToJson(const TvInpaintOptions& o) {
             {"change_tolerance", o.change_tolerance},
             {"check_every", o.check_every},
             {"warm_start", ToString(o.warm_start)},
+            {"coarse_min_variables", o.coarse_min_variables},
+            {"coarse_min_size_px", o.coarse_min_size_px},
             {"direct_single_pixels", o.direct_single_pixels},
             {"batch_variables", o.batch_variables},
             {"parallel_min_pixels", o.parallel_min_pixels}};
@@ -143,9 +145,7 @@ nlohmann::json RunRestore(const RestoreArgs& args) {
                           "--frames: frame " << i << " >= " << seq.depth.size() << " depth frames");
     }
     const std::string summary_path = (fs::path(args.out_dir) / "summary.json").string();
-    if (!args.overwrite && fs::exists(summary_path)) {
-        throw IoError(summary_path, "exists (pass --overwrite to replace it)");
-    }
+    PrepareOutputDir(args.out_dir, args.overwrite);
     std::error_code ec;
     fs::create_directories(fs::path(args.out_dir) / "depth", ec);
     if (ec) throw IoError(args.out_dir, "cannot create the output folder: " + ec.message());

@@ -48,4 +48,4 @@ if awk -v l="${load%% *}" 'BEGIN { exit !(l > 0.5) }'; then
   echo "bench-fusion: warning: load average $load: other work on this machine distorts the" \
        "timings (the table's ratios are between runs interleaved in one invocation)"
 fi
-exec "$vantage" bench fusion --peer "$peer" --out "$out" "$@"
+exec "$vantage" bench fusion --peer "$peer" --out "$out" --overwrite "$@"

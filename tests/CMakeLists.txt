@@ -9,7 +9,9 @@ vantage_add_test(NAME datasets_test
     datasets/sync_test.cpp
     datasets/parse_test.cpp
     datasets/image_io_test.cpp
+    datasets/atomic_file_test.cpp
     datasets/reader_errors_test.cpp
+    datasets/parser_hardening_test.cpp
     datasets/synthetic_test.cpp
   LIBS vantage::datasets TBB::tbb opencv_imgcodecs)
 
@@ -26,12 +28,17 @@ vantage_add_test(NAME fusion_test
   LIBS vantage::fusion vantage::datasets TBB::tbb)
 
 vantage_add_test(NAME apps_test
-  SRCS apps/cli_test.cpp
+  SRCS apps/cli_test.cpp apps/output_safety_test.cpp apps/config_test.cpp
   LIBS vantage_cli)
 find_program(VANTAGE_CHROMIUM NAMES chromium chromium-browser)
 target_compile_definitions(apps_test PRIVATE VANTAGE_BINARY="$<TARGET_FILE:vantage>"
   VANTAGE_CHROMIUM="${VANTAGE_CHROMIUM}")
 add_dependencies(apps_test vantage)
+
+vantage_add_test(NAME stream_test
+  SRCS apps/stream_test.cpp
+  LIBS vantage_cli opencv_imgcodecs opencv_core
+  LABELS stream)
 
 vantage_add_test(NAME apps_realdata_test
   SRCS apps/reconstruct_realdata_test.cpp
@@ -67,3 +74,11 @@ vantage_add_test(NAME raycast_realdata_test
   SRCS raycast/depth_protocols_realdata_test.cpp
   LIBS vantage::raycast vantage::datasets
   LABELS realdata)
+
+add_subdirectory(fuzz)
+
+# Numerical stress suite across modules (hostile inputs, each with a defined outcome).
+vantage_add_test(NAME stress_test
+  SRCS stress/stress_test.cpp
+  LIBS vantage::dibr vantage::raycast vantage::fusion vantage::datasets TBB::tbb
+  LABELS stress)

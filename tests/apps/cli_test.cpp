@@ -11,26 +11,14 @@
 
 #include "apps/commands.h"
 #include "apps/reconstruct_command.h"
+#include "tests/support/cli_run.h"
 #include "tests/support/temp_dir.h"
 
 namespace vantage::apps {
 namespace {
 
-struct CliRun {
-    int code = -1;
-    std::string out;  // stdout and stderr together
-};
-
-CliRun Vantage(const std::string& args) {
-    const std::string cmd = std::string(VANTAGE_BINARY) + " " + args + " 2>&1";
-    CliRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    char buf[4096];
-    while (p && std::fgets(buf, sizeof buf, p)) r.out += buf;
-    const int status = p ? pclose(p) : -1;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+using testing::CliRun;
+using testing::Vantage;
 
 TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(Vantage("").code, 2);
