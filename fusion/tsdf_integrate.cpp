@@ -68,8 +68,9 @@ inline std::uint64_t PackLeaf(int lx, int ly, int lz) {
 }
 inline Coord UnpackLeafOrigin(std::uint64_t key) {
     const auto g = [](std::uint64_t bits) {
-        return static_cast<int>(static_cast<std::int64_t>(bits & kPackMask) - kPackBias)
-               << kLeafLog2;
+        // A multiplication, not << kLeafLog2: shifting a negative value left is undefined.
+        return static_cast<int>(static_cast<std::int64_t>(bits & kPackMask) - kPackBias) *
+               kLeafDim;
     };
     return Coord(g(key >> (2 * kPackBits)), g(key >> kPackBits), g(key));
 }
