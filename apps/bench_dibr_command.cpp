@@ -2,7 +2,6 @@
 // teddy and cones, view 2 -> 6; sun3d_studyroom into the frame two earlier), baselines in the
 // same run.
 
-#include <tbb/info.h>
 
 #include <algorithm>
 #include <chrono>
@@ -218,16 +217,9 @@ nlohmann::json Speed(const Sequence& seq, int width, int height, int runs) {
 nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
     VANTAGE_CHECK_ARG(args.runs >= 1, "--runs = " << args.runs);
     nlohmann::json j;
-    j["context"] = {{"git", BuildRevision()},
-                    {"compiler", __VERSION__},
-#ifdef NDEBUG
-                    {"build", "release"},
-#else
-                    {"build", "debug"},
-#endif
-                    {"threads", tbb::info::default_concurrency()},
-                    {"runs", args.runs},
-                    {"eye_in_screen_m", {0, 0, 0.15}}};
+    j["context"] = BenchContext();
+    j["context"]["runs"] = args.runs;
+    j["context"]["eye_in_screen_m"] = {0, 0, 0.15};
     // Speed: the built-in scene (sensor model on), single-frame depth, the eye at 15 cm.
     {
         ScratchDir tmp;

@@ -4,7 +4,6 @@
 // inpainting can recover an object that has no depth at all) plus random blobs up to the hole
 // fraction. Errors are measured inside the holes where the ground truth is valid.
 #include <tbb/global_control.h>
-#include <tbb/info.h>
 
 #include <algorithm>
 #include <chrono>
@@ -399,20 +398,13 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
         }
     }
 
-    nlohmann::json j = {{"context",
-                         {{"git", BuildRevision()},
-                          {"compiler", __VERSION__},
-#ifdef NDEBUG
-                          {"build", "release"},
-#else
-                           {"build", "debug"},
-#endif
-                          {"threads", tbb::info::default_concurrency()},
-                          {"runs", args.runs},
-                          {"seed", args.seed},
-                          {"hole_fraction", args.hole_fraction},
-                          {"huber", ToJson(DefaultTvOptions(RestoreMethod::kHuber))},
-                          {"weights", ToJson(EdgeWeightOptions())}}},
+    nlohmann::json context = BenchContext();
+    context["runs"] = args.runs;
+    context["seed"] = args.seed;
+    context["hole_fraction"] = args.hole_fraction;
+    context["huber"] = ToJson(DefaultTvOptions(RestoreMethod::kHuber));
+    context["weights"] = ToJson(EdgeWeightOptions());
+    nlohmann::json j = {{"context", context},
                         {"cases", jcases},
                         {"speed", speed},
                         {"sweep", sweep},

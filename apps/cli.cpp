@@ -3,6 +3,7 @@
 #include "apps/stream_command.h"
 
 #include <filesystem>
+#include <tbb/info.h>
 #include <sstream>
 
 #ifndef VANTAGE_GIT_REVISION
@@ -16,6 +17,17 @@ namespace vantage::apps {
 
 std::string BuildRevision() { return VANTAGE_GIT_REVISION; }
 std::string BuildType() { return VANTAGE_BUILD_TYPE; }
+
+nlohmann::json BenchContext() {
+    return {{"git", BuildRevision()},
+            {"compiler", __VERSION__},
+#ifdef NDEBUG
+            {"build", "release"},
+#else
+            {"build", "debug"},
+#endif
+            {"threads", tbb::info::default_concurrency()}};
+}
 
 int CommandSet::RunSelected() const {
     // The deepest selected subcommand wins ("bench fusion" over "bench").

@@ -6,6 +6,7 @@
 /// lives in a std::shared_ptr captured by the action, so it outlives Register*.
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <functional>
 #include <string>
 #include <utility>
@@ -46,6 +47,9 @@ void AddFusionOptions(CLI::App* cmd, FusionOptions* fusion, std::string* weighti
 /// from, for reports and benchmark JSON.
 std::string BuildRevision();
 std::string BuildType();
+/// The machine context every benchmark JSON starts from: git revision, compiler, build
+/// (release/debug by NDEBUG of this binary) and TBB's default thread count.
+nlohmann::json BenchContext();
 
 /// Parses "WxH" (e.g. 640x480). @throws vantage::InvalidArgument naming the flag.
 std::pair<int, int> ParseImageSize(const std::string& text, const std::string& flag);
