@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <deque>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <numeric>
 #include <sstream>
@@ -226,6 +227,9 @@ struct StreamPipeline::Impl {
     Clock::time_point start;
     Timestamp t0 = 0;
     std::atomic<bool> stop{false}, failed{false};
+    // Capture time of the earliest failed frame: frames captured before it finish their way
+    // through the graph (their views are written), later ones are discarded.
+    std::atomic<Timestamp> fail_t{std::numeric_limits<Timestamp>::max()};
     std::mutex src_m;  // sources' waits: pacing, in-flight, colour buffer
     std::condition_variable src_cv;
     std::size_t in_flight = 0;           // depth frames released and not yet finished
@@ -312,6 +316,7 @@ struct StreamPipeline::Impl {
         {
             std::lock_guard<std::mutex> lock(result_m);
             if (!result.error) result.error = StreamResult::Failure{node, frame, t, what};
+            if (t < fail_t.load()) fail_t = t;
         }
         failed = true;
         RequestStop();
@@ -357,7 +362,7 @@ struct StreamPipeline::Impl {
     /// run fails with the node and frame. Returns false when the frame must be discarded.
     template <class Fn>
     bool Work(NodeClock& clock, std::size_t frame, Timestamp t, Fn&& fn) {
-        if (failed) return false;
+        if (failed && t >= fail_t.load()) return false;
         const auto t_start = Clock::now();
         bool ok = true;
         try {

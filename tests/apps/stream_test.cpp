@@ -229,7 +229,20 @@ TEST_F(Stream, NodeExceptionEndsTheRunNamingTheFrame) {
     EXPECT_EQ(j["status"], "error");
     EXPECT_EQ(j["error"]["node"], "warp");
     EXPECT_EQ(j["error"]["frame"].get<int>(), 3);
-    EXPECT_LE(j["frames"].get<int>(), 3);
+    // Every frame captured before the failed one finishes: its view is written, byte-identical
+    // to the sequential command's; nothing of the failed frame or later ones is.
+    std::set<std::string> before_fault;
+    {
+        std::ifstream rf(out_.path() / "ref" / "summary.json");
+        const nlohmann::json ref_summary = nlohmann::json::parse(rf);
+        for (const auto& pf : ref_summary["per_frame"]) {
+            if (pf["depth_index"].get<int>() < 3) before_fault.insert(pf["t"].get<std::string>() + ".png");
+        }
+    }
+    ASSERT_FALSE(before_fault.empty());
+    EXPECT_EQ(j["frames"].get<std::size_t>(), before_fault.size());
+    EXPECT_EQ(Names(out_.path() / "fail" / "color"), before_fault);
+    EXPECT_EQ(Names(out_.path() / "fail" / "depth"), before_fault);
     ExpectSameFiles(out_.path() / "fail", out_.path() / "ref", /*all=*/false);
 
     // A source failing (an unreadable file, as a dying sensor) ends the run the same way.
@@ -246,7 +259,11 @@ TEST_F(Stream, NodeExceptionEndsTheRunNamingTheFrame) {
     EXPECT_EQ(r.status, apps::StreamResult::Status::kError);
     EXPECT_EQ(r.error->node, "depth source");
     EXPECT_EQ(r.error->frame, 5u);
+    // Views of frames the synchronizer had decided before the fault still reach the sink
+    // (frames still waiting there for their colour frame are discarded: the sources stop).
+    EXPECT_EQ(r.outputs, got.views.size());
     EXPECT_LE(r.outputs, 5u);
+    for (const auto& v : got.views) EXPECT_LT(v.depth_index, 5u);
     EXPECT_NE(r.ErrorMessage().find("truncated"), std::string::npos);
 }
 
