@@ -16,6 +16,7 @@ add_library(vantage_cli STATIC
   view_options.cpp
   stream_pipeline.cpp
   stream_command.cpp
+  demo_command.cpp
 )
 target_include_directories(vantage_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(vantage_cli PRIVATE ${VANTAGE_WARNING_FLAGS})

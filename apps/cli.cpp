@@ -104,6 +104,7 @@ void RegisterAllCommands(CLI::App& app, CommandSet& commands) {
     RegisterReportCommand(app, commands);
     RegisterDibrCommand(app, commands);
     RegisterStreamCommand(app, commands);
+    RegisterDemoCommand(app, commands);
     auto* eval = app.add_subcommand("eval", "Evaluate outputs against ground truth");
     eval->require_subcommand(1);
     RegisterEvalCommands(*eval, commands);

@@ -77,6 +77,7 @@ void RegisterDepthCommand(CLI::App& app, CommandSet& set);
 void RegisterRestoreCommand(CLI::App& app, CommandSet& set);
 void RegisterReportCommand(CLI::App& app, CommandSet& set);
 void RegisterDibrCommand(CLI::App& app, CommandSet& set);
+void RegisterDemoCommand(CLI::App& app, CommandSet& set);
 void RegisterBenchFusion(CLI::App& bench, CommandSet& set);
 void RegisterBenchRaycast(CLI::App& bench, CommandSet& set);
 void RegisterBenchRestore(CLI::App& bench, CommandSet& set);

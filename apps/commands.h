@@ -4,6 +4,7 @@
 /// into an Args struct and calls Run*, and tests call Run* directly.
 
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -57,5 +58,37 @@ nlohmann::json RunEvalMesh(const EvalMeshArgs& args);
 
 /// Renders RunEvalMesh's JSON as a short human-readable report.
 std::string FormatEvalMesh(const nlohmann::json& eval);
+
+/// `vantage report RUN_DIR`.
+struct ReportArgs {
+    std::string run_dir;
+    std::string out;  // "" = RUN_DIR/report.html
+};
+
+/// Writes one self-contained report.html of a run folder (tables, embedded images, inline SVG
+/// plots, machine context); returns its path and counts of images, tables and plots.
+/// @throws vantage::InvalidArgument if run_dir is not a folder; vantage::IoError on write.
+nlohmann::json RunReport(const ReportArgs& args);
+
+/// `vantage demo --out DIR`: the whole pipeline on the built-in scene.
+struct DemoArgs {
+    std::string out_dir;
+    SynthOptions scene;            // the built-in scene (frames, size, seed)
+    int view_width = 320;          // the virtual views' size (the thesis's 320x180)
+    int view_height = 180;
+    std::vector<double> eyes_m = {0.15, 0.20};  // eye distances in front of the screen centre
+    bool overwrite = false;
+    bool quiet = false;            // no progress lines
+};
+
+/// Synthesizes the scene, describes it, fuses and meshes it, scores the mesh, writes depth maps
+/// under the three protocols, renders the views for every eye distance, scores each view against
+/// the exact eye view of the scene (and the camera image shown unchanged as the baseline),
+/// writes the report and DIR/demo.json (stage timings and headline numbers), and returns it.
+/// @throws vantage::InvalidArgument on invalid arguments; vantage::IoError as the stages do.
+nlohmann::json RunDemo(const DemoArgs& args);
+
+/// The report path and headline numbers of RunDemo's JSON, a few lines.
+std::string FormatDemo(const nlohmann::json& demo);
 
 }  // namespace vantage::apps

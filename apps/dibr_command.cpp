@@ -76,6 +76,20 @@ double Psnr(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask) {
     return mse == 0 ? std::numeric_limits<double>::infinity() : 10 * std::log10(255.0 * 255.0 / mse);
 }
 
+double MeanAbsError(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask) {
+    VANTAGE_CHECK_ARG(a.size() == b.size(), "MAE of images of different sizes");
+    double sum = 0;
+    std::int64_t n = 0;
+    for (int v = 0; v < a.rows; ++v) {
+        for (int u = 0; u < a.cols; ++u) {
+            if (!mask.empty() && !mask(v, u)) continue;
+            for (int k = 0; k < 3; ++k) sum += std::abs(double(a(v, u)[k]) - b(v, u)[k]);
+            n += 3;
+        }
+    }
+    return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
 double Ssim(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask) {
     VANTAGE_CHECK_ARG(a.size() == b.size(), "SSIM of images of different sizes");
     const cv::Mat1f x = Luma(a), y = Luma(b);
@@ -165,7 +179,7 @@ nlohmann::json RunDibr(const DibrArgs& args) {
     const std::size_t keep = args.target_offset ? static_cast<std::size_t>(-*args.target_offset) : 0;
 
     std::vector<double> restore_ms, warp_ms, disocc_ms, history_ms, total_ms, psnr_overlap,
-        psnr_all;
+        psnr_all, ssim_overlap, mae_overlap;
     nlohmann::json per_frame = nlohmann::json::array();
     std::size_t frames = 0, skipped_no_target = 0;
     long last_color = -1;
@@ -248,10 +262,25 @@ nlohmann::json RunDibr(const DibrArgs& args) {
             }
             const double po = Psnr(r.color, *target_color, overlap);
             const double pa = Psnr(r.color, *target_color);
+            const double so = Ssim(r.color, *target_color, overlap);
+            const double mo = MeanAbsError(r.color, *target_color, overlap);
             fj["psnr_overlap_db"] = po;
             fj["psnr_all_db"] = pa;
+            fj["ssim_overlap"] = so;
+            fj["mae_overlap"] = mo;
             if (std::isfinite(po)) psnr_overlap.push_back(po);
             if (std::isfinite(pa)) psnr_all.push_back(pa);
+            if (std::isfinite(so)) ssim_overlap.push_back(so);
+            if (std::isfinite(mo)) mae_overlap.push_back(mo);
+            if (args.save_stages) {
+                // The thesis's difference image (Figure 5.6): |rendered - real| per pixel, the
+                // pixels outside the overlap black.
+                cv::Mat diff;
+                cv::absdiff(r.color, *target_color, diff);
+                cv::Mat3b masked = cv::Mat3b::zeros(diff.size());
+                diff.copyTo(masked, overlap);
+                WriteImage((out / "stages" / (name + "_h_difference.png")).string(), masked);
+            }
         }
         per_frame.push_back(fj);
         if (mode == Mode::kOffset && keep > 0) {
@@ -328,6 +357,10 @@ nlohmann::json RunDibr(const DibrArgs& args) {
     if (!psnr_all.empty()) {
         j["quality"] = {{"psnr_overlap_db_median", Quantile(psnr_overlap, 0.5)},
                         {"psnr_all_db_median", Quantile(psnr_all, 0.5)},
+                        {"ssim_overlap_median", ssim_overlap.empty() ? nlohmann::json(nullptr)
+                                                                     : nlohmann::json(Quantile(ssim_overlap, 0.5))},
+                        {"mae_overlap_median", mae_overlap.empty() ? nlohmann::json(nullptr)
+                                                                   : nlohmann::json(Quantile(mae_overlap, 0.5))},
                         {"note", "against the real colour of the target frame; overlap = pixels "
                                  "the warp covered"}};
     }

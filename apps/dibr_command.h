@@ -52,6 +52,9 @@ double Psnr(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask = cv
 /// Mean SSIM (Wang et al. 2004: 11x11 Gaussian, sigma 1.5, K1 0.01, K2 0.03) of the luma of a
 /// and b over mask's nonzero pixels (all when empty).
 double Ssim(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask = cv::Mat1b());
+/// Mean absolute difference per channel (0-255) over the mask (all pixels if empty); NaN if the
+/// mask is empty of pixels.
+double MeanAbsError(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask = cv::Mat1b());
 
 /// `vantage bench dibr`.
 struct BenchDibrArgs {

@@ -114,6 +114,7 @@ nlohmann::json RunInfo(const InfoArgs& args) {
         }
     }
     j["notes"] = seq.notes;
+    if (!args.json_out.empty()) WriteTextFileAtomic(args.json_out, j.dump(2) + "\n");
     return j;
 }
 
@@ -187,7 +188,6 @@ void RegisterInfoCommand(CLI::App& app, CommandSet& set) {
         ApplyReaderFormat(*format, &args->reader);
         const auto j = RunInfo(*args);
         std::cout << FormatInfo(j);
-        if (!args->json_out.empty()) WriteTextFileAtomic(args->json_out, j.dump(2) + "\n");
         return 0;
     });
 }

@@ -21,6 +21,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "apps/cli.h"
+#include "apps/commands.h"
 #include "datasets/image_io.h"
 
 namespace vantage::apps {
@@ -137,10 +138,7 @@ std::string CpuModel() {
     return "unknown";
 }
 
-struct ReportArgs {
-    std::string run_dir;
-    std::string out;  // "" = RUN_DIR/report.html
-};
+}  // namespace
 
 /// Returns the report's path and what it holds.
 json RunReport(const ReportArgs& a) {
@@ -261,6 +259,81 @@ json RunReport(const ReportArgs& a) {
         }
     }
 
+    // Virtual views scored against the exact view from the eye (built-in scene, `vantage demo`).
+    std::vector<fs::path> scored;
+    for (const auto& e : fs::directory_iterator(run)) {
+        if (e.is_directory() && fs::exists(e.path() / "view_eval.json")) scored.push_back(e.path());
+    }
+    std::sort(scored.begin(), scored.end());
+    if (!scored.empty()) {
+        body << "<h2>Views against the exact eye view</h2><p>Each virtual view against the view from "
+                "the eye rendered by the built-in scene's exact ray caster; the baseline is the exact "
+                "camera image shown on the screen unchanged (what the tablet shows without vantage). "
+                "Medians over frames; disoccluded = pixels that the warp left as holes.</p><table><tr>"
+                "<th>views</th><th>frames</th><th>PSNR dB</th><th>SSIM</th><th>PSNR disoccluded dB</th>"
+                "<th>camera image PSNR dB</th><th>camera image SSIM</th><th>camera image PSNR disoccluded dB</th></tr>";
+        std::vector<std::pair<std::string, double>> bars;
+        for (const auto& dir : scored) {
+            const json j = *ReadJson(dir / "view_eval.json");
+            const json& v = j["vantage"];
+            const json cam = j.contains("camera_image") ? j["camera_image"] : json::object();
+            const std::string name = dir.filename().string();
+            body << "<tr><td>" << Escape(name) << "</td><td>" << Num(j["frames"], 6) << "</td><td>"
+                 << Num(v["psnr_db_median"], 4) << "</td><td>" << Num(v["ssim_median"]) << "</td><td>"
+                 << Num(v["psnr_disoccluded_db_median"], 4) << "</td><td>" << Num(cam.value("psnr_db_median", json()), 4)
+                 << "</td><td>" << Num(cam.value("ssim_median", json())) << "</td><td>"
+                 << Num(cam.value("psnr_disoccluded_db_median", json()), 4) << "</td></tr>";
+            if (v["psnr_db_median"].is_number()) bars.emplace_back(name, v["psnr_db_median"].get<double>());
+            if (cam.value("psnr_db_median", json()).is_number()) {
+                bars.emplace_back(name + " camera", cam["psnr_db_median"].get<double>());
+            }
+        }
+        body << "</table>";
+        ++tables;
+        if (!bars.empty()) {
+            body << BarChart("PSNR against the exact eye view", bars, "dB");
+            ++plots;
+        }
+    }
+
+    // Held-out views (thesis 5.2, Figures 5.5 and 5.6): frame i rendered into frame i-2.
+    {
+        std::string rows;
+        std::vector<std::pair<std::string, double>> bars;
+        for (const char* p : {"single", "integrated", "carved"}) {
+            const auto j = ReadJson(run / (std::string("heldout_") + p) / "summary.json");
+            if (!j || !j->contains("quality")) continue;
+            const json& q = (*j)["quality"];
+            rows += "<tr><td>" + std::string(p) + "</td><td>" + Num((*j)["frames"], 6) + "</td><td>" +
+                    Num(q["psnr_overlap_db_median"], 4) + "</td><td>" + Num(q.value("ssim_overlap_median", json())) +
+                    "</td><td>" + Num(q.value("mae_overlap_median", json())) + "</td><td>" +
+                    Num(q["psnr_all_db_median"], 4) + "</td></tr>";
+            if (q["psnr_overlap_db_median"].is_number()) bars.emplace_back(p, q["psnr_overlap_db_median"].get<double>());
+        }
+        if (!rows.empty()) {
+            body << "<h2>Held-out views: frame i rendered into frame i-2</h2><p>Thesis 5.2 (Figures 5.5, "
+                    "5.6): the colour of each output frame, with its depth under each protocol, restored, "
+                    "warped and filled into the camera of the output frame two earlier, against that real "
+                    "frame. Medians over frames; overlap = pixels the warp covered. The difference images "
+                    "are <code>heldout_*/stages/*_h_difference.png</code>.</p><table><tr><th>depth</th>"
+                    "<th>frames</th><th>PSNR overlap dB</th><th>SSIM overlap</th><th>MAE overlap</th>"
+                    "<th>PSNR all dB</th></tr>" << rows << "</table>";
+            ++tables;
+            body << BarChart("Held-out PSNR in the overlap", bars, "dB");
+            ++plots;
+        }
+    }
+
+    // Stage times of a `vantage demo` run.
+    if (const auto demo = ReadJson(run / "demo.json"); demo && (*demo)["stage_seconds"].is_object()) {
+        std::vector<std::pair<std::string, double>> bars;
+        for (auto it = (*demo)["stage_seconds"].begin(); it != (*demo)["stage_seconds"].end(); ++it) {
+            if (it->is_number()) bars.emplace_back(it.key(), it->get<double>());
+        }
+        body << "<h2>Stage times of the run</h2>" << BarChart("Wall time per stage", bars, "s");
+        ++plots;
+    }
+
     // Every other stage folder with a summary.json (virtual views and later stages): its numbers
     // and up to 8 of its images.
     std::vector<fs::path> others;
@@ -319,8 +392,6 @@ json RunReport(const ReportArgs& a) {
     WriteTextFileAtomic(out, html.str());
     return {{"report", out}, {"images", images}, {"tables", tables}, {"plots", plots}};
 }
-
-}  // namespace
 
 void RegisterReportCommand(CLI::App& app, CommandSet& set) {
     auto args = std::make_shared<ReportArgs>();

@@ -1,0 +1,92 @@
+// `vantage demo`, the README's main job, end to end through the binary on a small built-in
+// scene: every stage's outputs exist, the headline numbers are the ones the stages wrote, the
+// views beat the camera image shown unchanged against the exact eye view, and an earlier run is
+// never overwritten without --overwrite.
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/support/cli_run.h"
+#include "tests/support/temp_dir.h"
+
+namespace vantage::apps {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing::Vantage;
+
+json Load(const fs::path& p) {
+    std::ifstream in(p);
+    EXPECT_TRUE(in.good()) << p;
+    return json::parse(in);
+}
+
+constexpr const char* kSmall = "--frames 12 --scene-size 160x120 --size 96x54 --eyes 0.15,0.2";
+
+TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
+    vantage::testing::TempDir tmp;
+    const fs::path out = tmp.path() / "run";
+    const auto r = Vantage("demo --out " + out.string() + " " + kSmall);
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("report: " + (out / "report.html").string()), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("[9/9] report done"), std::string::npos) << r.out;  // progress lines
+
+    for (const char* f : {"scene/rgb.txt", "scene/mesh_gt.ply", "info.json", "reconstruction/mesh.ply",
+                          "reconstruction/tsdf.vdb", "mesh_eval.json", "depth/single/index.txt",
+                          "depth/integrated/index.txt", "depth/carved/index.txt", "dibr_15/summary.json",
+                          "dibr_20/summary.json", "dibr_15/view_eval.json", "report.html", "demo.json"}) {
+        EXPECT_TRUE(fs::is_regular_file(out / f)) << f;
+    }
+    const json demo = Load(out / "demo.json");
+    const json& h = demo["headline"];
+    const json mesh = Load(out / "mesh_eval.json");
+    EXPECT_DOUBLE_EQ(h["mesh"]["accuracy_median_mm"].get<double>(),
+                     1e3 * mesh["result"]["accuracy_median_m"].get<double>());
+    for (const char* p : {"single", "integrated", "carved"}) {
+        const json d = Load(out / "depth" / p / "summary.json");
+        EXPECT_DOUBLE_EQ(h["depth"][p]["completeness"].get<double>(), d["completeness"]["mean"].get<double>()) << p;
+    }
+    for (const char* v : {"dibr_15", "dibr_20"}) {
+        const json ev = Load(out / v / "view_eval.json");
+        const json sum = Load(out / v / "summary.json");
+        EXPECT_EQ(ev["frames"], sum["frames"]) << v;
+        EXPECT_EQ(ev["per_frame"].size(), sum["per_frame"].size()) << v;
+        EXPECT_DOUBLE_EQ(h["views"][v]["psnr_db"].get<double>(), ev["vantage"]["psnr_db_median"].get<double>());
+        // The point of the product: the rendered view is closer to what the eye sees than the
+        // camera image is (on the full-size scene: 23.6 dB against 16.2 dB at 15 cm).
+        EXPECT_GT(ev["vantage"]["psnr_db_median"].get<double>(),
+                  ev["camera_image"]["psnr_db_median"].get<double>() + 2.0) << v;
+        EXPECT_GT(ev["vantage"]["ssim_median"].get<double>(), ev["camera_image"]["ssim_median"].get<double>()) << v;
+    }
+    // The eye farther from the screen sees a view farther from the camera's.
+    EXPECT_LT(h["views"]["dibr_20"]["camera_image_psnr_db"].get<double>(),
+              h["views"]["dibr_15"]["camera_image_psnr_db"].get<double>());
+    std::ifstream html(out / "report.html");
+    const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+    EXPECT_NE(page.find("Views against the exact eye view"), std::string::npos);
+    EXPECT_NE(page.find("Stage times of the run"), std::string::npos);
+
+    // A second run into the same folder is refused and changes nothing; --overwrite runs.
+    const auto before = fs::last_write_time(out / "demo.json");
+    const auto again = Vantage("demo --out " + out.string() + " " + kSmall);
+    EXPECT_EQ(again.code, 1) << again.out;
+    EXPECT_NE(again.out.find("--overwrite"), std::string::npos) << again.out;
+    EXPECT_EQ(fs::last_write_time(out / "demo.json"), before);
+}
+
+TEST(Demo, RejectsBadArguments) {
+    vantage::testing::TempDir tmp;
+    const std::string out = (tmp.path() / "run").string();
+    for (const std::string bad : {"--eyes 0", "--eyes -0.1", "--size 0x10", "--frames 0"}) {
+        const auto r = Vantage("demo --out " + out + " " + bad);
+        EXPECT_EQ(r.code, 2) << bad << ": " << r.out;
+        EXPECT_FALSE(fs::exists(fs::path(out) / "demo.json")) << bad;
+    }
+}
+
+}  // namespace
+}  // namespace vantage::apps
