@@ -44,6 +44,8 @@ if ! have_libfuzzer; then
 fi
 
 # --- build -------------------------------------------------------------------------------------
+# ccache keys on paths relative to the clone, so every clone of the repository shares one cache.
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$repo}"
 # Debug + -O1: assertions (Eigen's, VANTAGE_DCHECK) stay on; -O1 keeps the fuzzers fast.
 CC=clang CXX=clang++ cmake -S "$repo" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
     -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" -DVANTAGE_FUZZ=ON >/dev/null

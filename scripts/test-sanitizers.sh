@@ -17,19 +17,26 @@ export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp"
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
 
-# -O1: the sanitizers' own advice, and a third less compile time than -O3.
+# -O1: the sanitizers' own advice, and a third less compile time than -O3. Warnings are not
+# errors here even in CI: gcc's -Wmaybe-uninitialized at -O1 with the sanitizers' instrumentation
+# flags libstdc++'s own <regex>; the ordinary build keeps -Werror.
+common="-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DVANTAGE_WERROR=OFF"
 for kind in "${kinds[@]}"; do
   case "$kind" in
     address)
-      BUILD_DIR=build-asan CMAKE_ARGS="-DVANTAGE_SANITIZE=address,undefined -DCMAKE_CXX_FLAGS_RELEASE=-O1" \
+      BUILD_DIR=build-asan CMAKE_ARGS="-DVANTAGE_SANITIZE=address,undefined $common" \
         bash scripts/build.sh
       ctest --test-dir build-asan --output-on-failure -j "$(nproc)" --timeout 1200
       ;;
     thread)
-      # Only what the streaming tests need; TBB's own runtime is not instrumented, and its
-      # synchronisation is described to TSan by the suppressions file.
+      # Only what the streaming tests need, against a oneTBB built with -fsanitize=thread
+      # (scripts/build-tsan-tbb.sh): TSan must see TBB's own synchronisation.
+      bash scripts/build-tsan-tbb.sh
+      tbb_tsan="$(pwd)/build-tsan-tbb/install"
+      export LD_LIBRARY_PATH="$tbb_tsan/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
       BUILD_DIR=build-tsan BUILD_TARGETS="stream_test" \
-        CMAKE_ARGS="-DVANTAGE_SANITIZE=thread -DCMAKE_CXX_FLAGS_RELEASE=-O1" bash scripts/build.sh
+        CMAKE_ARGS="-DVANTAGE_SANITIZE=thread $common -DCMAKE_PREFIX_PATH=$tbb_tsan -DTBB_DIR=$tbb_tsan/lib/cmake/TBB" \
+        bash scripts/build.sh
       ctest --test-dir build-tsan --output-on-failure -L stream --timeout 1200
       ;;
     *)
