@@ -218,7 +218,8 @@ json RunDemo(const DemoArgs& args) {
     progress.End(&stages);
     headline["depth"] = json::object();
     for (const json& p : dj["protocols"]) {
-        json h = {{"completeness", p["completeness"]["mean"]}};
+        json h = {{"completeness", p["completeness"]["mean"]},
+                  {"frames_per_second", p["timing_ms"]["frames_per_second"]}};
         if (p["accuracy"].is_object()) h["median_abs_mm"] = 1e3 * p["accuracy"]["median_abs_m"].get<double>();
         headline["depth"][p["protocol"].get<std::string>()] = h;
     }
@@ -316,7 +317,7 @@ std::string FormatDemo(const json& j) {
         if (d.contains("median_abs_mm")) {
             os << ", median |error| " << d["median_abs_mm"].get<double>() << " mm";
         }
-        os << "\n";
+        os << ", " << d["frames_per_second"].get<double>() << " frames/s (read, fuse, depth map, write)\n";
     }
     const auto db = [](const json& v) {
         std::ostringstream s;

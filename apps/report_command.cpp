@@ -324,6 +324,54 @@ json RunReport(const ReportArgs& a) {
         }
     }
 
+    // Stage breakdown (thesis Figure 5.4: restoration 28 %, warping 8 %, disocclusion 64 %):
+    // median per-frame times of the first view folder, and fusion and raycast of the integrated
+    // protocol.
+    std::vector<fs::path> view_dirs;
+    for (const auto& e : fs::directory_iterator(run)) {
+        if (e.is_directory() && e.path().filename().string().rfind("dibr_", 0) == 0) view_dirs.push_back(e.path());
+    }
+    std::sort(view_dirs.begin(), view_dirs.end());
+    for (const auto& dir : view_dirs) {
+        const std::string name = dir.filename().string();
+        const auto j = ReadJson(dir / "summary.json");
+        if (!j || !(*j)["timing_ms"].is_object()) continue;
+        const json& t = (*j)["timing_ms"];
+        const std::string view_size =
+            (*j)["size"].is_array() ? " at " + (*j)["size"][0].dump() + "x" + (*j)["size"][1].dump() : "";
+        std::vector<std::pair<std::string, double>> ms;
+        for (const char* k : {"restore", "warp", "disocclusion"}) {
+            if (t[k].is_object() && t[k]["median"].is_number()) ms.emplace_back(k + view_size, t[k]["median"].get<double>());
+        }
+        if (const auto d = ReadJson(run / "depth" / "integrated" / "summary.json")) {
+            const json& dt = (*d)["timing_ms"];
+            if (dt["fuse"].is_object()) ms.emplace_back("fusion (depth frame)", dt["fuse"]["median"].get<double>());
+            const std::string at = (*d)["size"].is_array() ? " at " + (*d)["size"][0].dump() + "x" + (*d)["size"][1].dump() : "";
+            if (dt["depth"].is_object()) ms.emplace_back("raycast" + at, dt["depth"]["median"].get<double>());
+        }
+        double dibr_total = 0, all_total = 0;
+        for (std::size_t i = 0; i < ms.size(); ++i) {
+            all_total += ms[i].second;
+            if (i < 3) dibr_total += ms[i].second;
+        }
+        if (!(all_total > 0)) break;
+        body << "<h2>Stage breakdown (" << Escape(name) << ")</h2><p>Median milliseconds per frame; the "
+                "DIBR share is of restoration + warping + disocclusion (thesis Figure 5.4: 28 %, 8 %, "
+                "64 %), the total share includes fusion and raycast of the integrated protocol.</p>"
+                "<table><tr><th>stage</th><th>ms</th><th>share of DIBR</th><th>share of all</th></tr>";
+        std::vector<std::pair<std::string, double>> bars;
+        for (std::size_t i = 0; i < ms.size(); ++i) {
+            body << "<tr><td>" << Escape(ms[i].first) << "</td><td>" << Num(json(ms[i].second)) << "</td><td>"
+                 << (i < 3 && dibr_total > 0 ? Num(json(100 * ms[i].second / dibr_total)) + " %" : "-")
+                 << "</td><td>" << Num(json(100 * ms[i].second / all_total)) << " %</td></tr>";
+            bars.emplace_back(ms[i].first, 100 * ms[i].second / all_total);
+        }
+        body << "</table>" << BarChart("Share of the frame time", bars, "%");
+        ++tables;
+        ++plots;
+        break;  // one folder is enough: the stages cost the same at every eye distance
+    }
+
     // Stage times of a `vantage demo` run.
     if (const auto demo = ReadJson(run / "demo.json"); demo && (*demo)["stage_seconds"].is_object()) {
         std::vector<std::pair<std::string, double>> bars;

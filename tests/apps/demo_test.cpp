@@ -69,6 +69,8 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
     EXPECT_NE(page.find("Views against the exact eye view"), std::string::npos);
     EXPECT_NE(page.find("Stage times of the run"), std::string::npos);
+    EXPECT_NE(page.find("Stage breakdown (dibr_15)"), std::string::npos);
+    EXPECT_NE(page.find("Held-out views: frame i rendered into frame i-2"), std::string::npos);
 
     // A second run into the same folder is refused and changes nothing; --overwrite runs.
     const auto before = fs::last_write_time(out / "demo.json");
