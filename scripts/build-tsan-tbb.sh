@@ -41,7 +41,12 @@ if command -v ccache >/dev/null; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=cc
 cmake -S "$root/src/oneTBB-$upstream" -B "$root/build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DTBB_TEST=OFF -DTBB_EXAMPLES=OFF -DTBBMALLOC_BUILD=OFF -DTBB_STRICT=OFF \
   -DTBB_SANITIZE=thread -DCMAKE_INSTALL_PREFIX="$root/install" "${launcher[@]}" >/dev/null
-cmake --build "$root/build" -j "$(nproc)"
+# oneTBB's sources warn a lot under -fsanitize=thread (-Wtsan on its fences): the log keeps them.
+if ! cmake --build "$root/build" -j "$(nproc)" > "$root/build.log" 2>&1; then
+  tail -n 60 "$root/build.log" >&2
+  echo "build-tsan-tbb: the oneTBB build failed (log: $root/build.log)" >&2
+  exit 1
+fi
 cmake --install "$root/build" >/dev/null
 echo "$version" > "$stamp"
 echo "build-tsan-tbb: installed into $root/install"
