@@ -45,7 +45,9 @@ fi
 
 # --- build -------------------------------------------------------------------------------------
 # ccache keys on paths relative to the clone, so every clone of the repository shares one cache.
-export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$repo}"
+# The build has -g, so ccache would also key on the build folder's absolute path (debug info
+# records it); the fuzzers do not need it right, and clones elsewhere then share the cache.
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$repo}" CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-1}"
 # Debug + -O1: assertions (Eigen's, VANTAGE_DCHECK) stay on; -O1 keeps the fuzzers fast.
 CC=clang CXX=clang++ cmake -S "$repo" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
     -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" -DVANTAGE_FUZZ=ON >/dev/null
