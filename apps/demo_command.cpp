@@ -164,6 +164,12 @@ json RunDemo(const DemoArgs& args) {
     for (const double e : args.eyes_m) {
         VANTAGE_CHECK_ARG(std::isfinite(e) && e > 0 && e < 10, "--eyes: distance " << e << " m");
     }
+    // The held-out views render each output frame into the one two earlier: three depth frames
+    // at least.
+    const std::size_t depth_frames = SynthDepthTimestamps(args.scene).size();
+    VANTAGE_CHECK_ARG(depth_frames >= 3, "--frames " << args.scene.num_color_frames << " gives "
+                                                     << depth_frames
+                                                     << " depth frames; the demo needs 3 or more");
     PrepareOutputDir(args.out_dir, args.overwrite);
     const fs::path out(args.out_dir);
     const auto t0 = std::chrono::steady_clock::now();

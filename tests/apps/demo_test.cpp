@@ -83,7 +83,7 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
 TEST(Demo, RejectsBadArguments) {
     vantage::testing::TempDir tmp;
     const std::string out = (tmp.path() / "run").string();
-    for (const std::string bad : {"--eyes 0", "--eyes -0.1", "--size 0x10", "--frames 0"}) {
+    for (const std::string bad : {"--eyes 0", "--eyes -0.1", "--size 0x10", "--frames 0", "--frames 6"}) {
         const auto r = Vantage("demo --out " + out + " " + bad);
         EXPECT_EQ(r.code, 2) << bad << ": " << r.out;
         EXPECT_FALSE(fs::exists(fs::path(out) / "demo.json")) << bad;
