@@ -109,7 +109,11 @@ std::string BarChart(const std::string& title, const std::vector<std::pair<std::
     double hi = 0;
     for (const auto& b : bars) hi = std::max(hi, b.second);
     if (!(hi > 0)) hi = 1;
-    const int row = 26, left = 110, width = 260, h = row * static_cast<int>(bars.size()) + 30;
+    // The label column fits the longest label (about 7 px a character at font-size 12).
+    std::size_t longest = 0;
+    for (const auto& b : bars) longest = std::max(longest, b.first.size());
+    const int row = 26, left = std::max(110, 7 * static_cast<int>(longest) + 10), width = 260,
+              h = row * static_cast<int>(bars.size()) + 30;
     std::ostringstream os;
     os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << left + width + 90 << "\" height=\"" << h
        << "\" role=\"img\"><title>" << Escape(title) << "</title><text x=\"0\" y=\"16\" font-size=\"13\" "
