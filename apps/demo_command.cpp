@@ -10,7 +10,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -60,14 +59,10 @@ json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 /// Scores the views of one `vantage dibr` run folder on the built-in scene against the exact
 /// view from the eye: PSNR and SSIM of the whole image and PSNR over the disoccluded pixels,
 /// for vantage's view and for the exact camera image shown unchanged (what the tablet shows
-/// without vantage). Writes dir/view_eval.json and returns it.
-json EvaluateViews(const fs::path& dir, const Sequence& seq, const SyntheticScene& scene) {
-    json summary;
-    {
-        std::ifstream in(dir / "summary.json");
-        if (!in) throw IoError((dir / "summary.json").string(), "cannot read the view summary");
-        summary = json::parse(in);
-    }
+/// without vantage). summary is RunDibr's result for dir. Writes dir/view_eval.json and
+/// returns it.
+json EvaluateViews(const json& summary, const fs::path& dir, const Sequence& seq,
+                   const SyntheticScene& scene) {
     const json& target = summary.at("target");
     const PinholeIntrinsics K_source = IntrinsicsFromJson(summary.at("source_intrinsics"));
     const PinholeIntrinsics K_view = IntrinsicsFromJson(target.at("intrinsics"));
@@ -82,25 +77,26 @@ json EvaluateViews(const fs::path& dir, const Sequence& seq, const SyntheticScen
         const ColorImage truth =
             scene.RenderGroundTruth(K_view, world_from_color * source_from_virtual).color;
         const ColorImage view = ReadColorImage((dir / "color" / (t + ".png")).string());
-        json fj = {{"t", t}, {"psnr_db", Finite(Psnr(view, truth))}, {"ssim", Ssim(view, truth)}};
         psnr.push_back(Psnr(view, truth));
         ssim.push_back(Ssim(view, truth));
+        json fj = {{"t", t}, {"psnr_db", Finite(psnr.back())}, {"ssim", ssim.back()}};
         cv::Mat1b holes;
         const fs::path hole_png = dir / "stages" / (t + "_e_holes.png");
         if (fs::exists(hole_png)) holes = cv::imread(hole_png.string(), cv::IMREAD_GRAYSCALE);
-        if (!holes.empty() && cv::countNonZero(holes) > 0) {
+        const int hole_pixels = holes.empty() ? 0 : cv::countNonZero(holes);
+        if (hole_pixels > 0) {
             const double ph = Psnr(view, truth, holes);
             fj["psnr_holes_db"] = Finite(ph);
-            fj["hole_pixels"] = cv::countNonZero(holes);
+            fj["hole_pixels"] = hole_pixels;
             if (std::isfinite(ph)) psnr_holes.push_back(ph);
         }
         if (same_grid) {
             const ColorImage camera = scene.RenderGroundTruth(K_source, world_from_color).color;
-            fj["camera_image_psnr_db"] = Finite(Psnr(camera, truth));
-            fj["camera_image_ssim"] = Ssim(camera, truth);
             base_psnr.push_back(Psnr(camera, truth));
             base_ssim.push_back(Ssim(camera, truth));
-            if (!holes.empty() && cv::countNonZero(holes) > 0) {
+            fj["camera_image_psnr_db"] = Finite(base_psnr.back());
+            fj["camera_image_ssim"] = base_ssim.back();
+            if (hole_pixels > 0) {
                 const double bh = Psnr(camera, truth, holes);
                 if (std::isfinite(bh)) base_psnr_holes.push_back(bh);
             }
@@ -247,7 +243,7 @@ json RunDemo(const DemoArgs& args) {
         d.overwrite = true;
         d.quiet = true;
         const json vj = RunDibr(d);
-        const json ev = EvaluateViews(out / name, seq, scene);
+        const json ev = EvaluateViews(vj, out / name, seq, scene);
         progress.End(&stages);
         json h = {{"frames_per_second", vj["frames_per_second"]["pipeline"]},
                   {"psnr_db", ev["vantage"]["psnr_db_median"]},
