@@ -117,13 +117,19 @@ openvdb::CoordBBox ActiveBox(const FloatLeaf& leaf) {
 }
 
 /// Per-task state of the pixel loop: accessors and the current leaf.
+///
+/// A voxel counts as observed when its weight exceeds min_weight. Fusion activates exactly the
+/// voxels it gives weight (and never lowers a weight to 0), so for min_weight 0, the default,
+/// the test is the TSDF leaf's value mask and the weight grid is never read: half the memory
+/// traffic of a sample.
 class RayMarcher {
    public:
     RayMarcher(const TsdfVolume& volume, float min_weight)
         : tacc_(volume.tsdf().tree()),
           wacc_(volume.weight().tree()),
           inv_voxel_(static_cast<float>(1.0 / volume.options().voxel_size_m)),
-          min_w_(min_weight) {}
+          min_w_(min_weight),
+          use_weight_(min_weight > 0.f) {}
 
     /// Nearest-voxel TSDF (voxels) at p; false when unobserved. Sets *missing_leaf when the
     /// voxel's leaf is not allocated.
@@ -136,13 +142,13 @@ class RayMarcher {
         }
         *missing_leaf = false;
         const int n = LeafOffset(x, y, z);
-        if (!(wbuf_[n] > min_w_)) return false;
-        *value = tbuf_[n] * inv_voxel_;
+        if (!Seen(cur_, n)) return false;
+        *value = cur_.tsdf[n] * inv_voxel_;
         return true;
     }
 
     /// The leaf of the last Nearest or Trilinear call (nullptr if not allocated).
-    const FloatLeaf* leaf() const { return leaf_; }
+    const FloatLeaf* leaf() const { return cur_.leaf; }
 
     /// Trilinear TSDF (voxels) at p over the observed corners of its cell (weights renormalized);
     /// false when the observed corners carry less than kMinCellWeight of the interpolation
@@ -158,14 +164,14 @@ class RayMarcher {
             const int n = LeafOffset(x, y, z);
             static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
             for (int i = 0; i < 8; ++i) {
-                seen[i] = wbuf_[n + kOff[i]] > min_w_;
-                c[i] = tbuf_[n + kOff[i]];
+                seen[i] = Seen(cur_, n + kOff[i]);
+                c[i] = cur_.tsdf[n + kOff[i]];
             }
         } else {
-            // The cell straddles leaves: read each corner from its leaf's buffers, probing each
-            // distinct leaf once (a small local table; the member cache stays with Nearest).
+            // The cell straddles leaves: read each corner from its leaf, probing each distinct
+            // leaf once (a small local table; the member cache stays with Nearest).
             std::array<Coord, 8> origins;
-            std::array<const float*, 8> tb, wb;
+            std::array<LeafRef, 8> refs;
             int n_leaves = 0;
             for (int i = 0; i < 8; ++i) {
                 const int cx = x + (i >> 2), cy = y + ((i >> 1) & 1), cz = z + (i & 1);
@@ -173,21 +179,18 @@ class RayMarcher {
                 int k = 0;
                 while (k < n_leaves && origins[k] != o) ++k;
                 if (k == n_leaves) {
-                    const FloatLeaf* t = tacc_.probeConstLeaf(o);
-                    const FloatLeaf* w = t ? wacc_.probeConstLeaf(o) : nullptr;
                     origins[k] = o;
-                    tb[k] = t ? t->buffer().data() : nullptr;
-                    wb[k] = w ? w->buffer().data() : nullptr;
+                    refs[k] = Probe(o);
                     ++n_leaves;
                 }
-                if (wb[k] == nullptr) {
+                if (refs[k].leaf == nullptr) {
                     seen[i] = false;
                     c[i] = 0.f;
                     continue;
                 }
                 const int n = LeafOffset(cx, cy, cz);
-                seen[i] = wb[k][n] > min_w_;
-                c[i] = tb[k][n];
+                seen[i] = Seen(refs[k], n);
+                c[i] = refs[k].tsdf[n];
             }
         }
         // c[i]: bit 2 = x, bit 1 = y, bit 0 = z.
@@ -212,28 +215,47 @@ class RayMarcher {
     }
 
    private:
-    /// Points tbuf_/wbuf_ at the leaf of voxel (x, y, z); false if it is not allocated.
+    /// One allocated leaf's arrays (leaf == nullptr: not allocated).
+    struct LeafRef {
+        const FloatLeaf* leaf = nullptr;
+        const float* tsdf = nullptr;
+        const float* weight = nullptr;  // only read when use_weight_
+    };
+
+    bool Seen(const LeafRef& r, int n) const {
+        return use_weight_ ? r.weight[n] > min_w_ : r.leaf->getValueMask().isOn(n);
+    }
+
+    LeafRef Probe(const Coord& origin) {
+        LeafRef r;
+        r.leaf = tacc_.probeConstLeaf(origin);
+        if (r.leaf == nullptr) return r;
+        r.tsdf = r.leaf->buffer().data();
+        if (use_weight_) {
+            const FloatLeaf* w = wacc_.probeConstLeaf(origin);
+            if (w == nullptr) return LeafRef{};  // cannot happen: the grids share a topology
+            r.weight = w->buffer().data();
+        }
+        return r;
+    }
+
+    /// Points cur_ at the leaf of voxel (x, y, z); false if it is not allocated.
     bool Leaf(int x, int y, int z) {
         const Coord origin(x & ~7, y & ~7, z & ~7);
         if (origin != origin_ || first_) {
             first_ = false;
             origin_ = origin;
-            const FloatLeaf* t = tacc_.probeConstLeaf(origin);
-            const FloatLeaf* w = t ? wacc_.probeConstLeaf(origin) : nullptr;
-            leaf_ = t;
-            tbuf_ = t ? t->buffer().data() : nullptr;
-            wbuf_ = w ? w->buffer().data() : nullptr;
+            cur_ = Probe(origin);
         }
-        return wbuf_ != nullptr;
+        return cur_.leaf != nullptr;
     }
 
     openvdb::tree::ValueAccessor<const FloatTree> tacc_, wacc_;
     const float inv_voxel_, min_w_;
+    const bool use_weight_;
     Coord origin_;
     bool first_ = true;
-    const FloatLeaf* leaf_ = nullptr;
-    const float* tbuf_ = nullptr;
-    const float* wbuf_ = nullptr;
+    LeafRef cur_;
 };
 
 /// z (m) where the ray C + z D leaves the nearest-voxel cell block of the leaf at `origin`.
@@ -382,182 +404,181 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         }
     }
 
-    // 3. One ray per pixel, tile rows as tasks.
+    // 3. One ray per pixel: the coarse grid first (coarse rows as tasks), then every pixel (tile
+    //    rows as tasks).
     const float far_m = options.far_m > 0 ? options.far_m : kInf;
     const ColorTree* color_tree = options.color ? &volume.color()->tree() : nullptr;
     tbb::enumerable_thread_specific<std::size_t> hits(0), steps(0);
-    tbb::parallel_for(tbb::blocked_range<int>(0, nty), [&](const tbb::blocked_range<int>& rows) {
-        RayMarcher march(volume, min_w);
-        std::optional<openvdb::tree::ValueAccessor<const ColorTree>> cacc;
-        if (color_tree) cacc.emplace(*color_tree);
-        std::size_t& n_hits = hits.local();
-        std::size_t& n_steps = steps.local();
-        // z-depth of pixel (u, v)'s first + to - crossing in [z_lo, z_hi], 0 if none.
-        const auto cast = [&](int u, int v, float z_lo, float z_hi) -> float {
-            const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
-            const float z_per_voxel = 1.f / D.norm();
-            const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
-            float z = z_lo, prev_z = 0, prev_v = 0;
-            bool have_prev = false;
-            float hit_z = 0;
-            int step = 0;
-            for (; step < 1 << 14 && z <= z_hi; ++step) {
-                const Eigen::Vector3f p = at(z);
-                float val = 0;
-                bool missing = false;
-                if (!march.Nearest(p, &val, &missing)) {
-                    have_prev = false;
-                    if (missing) {
-                        const Coord origin(FloorInt(p.x() + 0.5f) & ~7, FloorInt(p.y() + 0.5f) & ~7,
-                                           FloorInt(p.z() + 0.5f) & ~7);
-                        const float z_exit = LeafExitZ(cam.C, D, origin);
-                        z = std::max(z_exit, z) + 1e-3f * z_per_voxel;
-                    } else {
-                        // Unobserved voxel of an allocated leaf: jump to where the
-                        // ray enters the leaf's observed box, or out of the leaf.
-                        const openvdb::CoordBBox b = ActiveBox(*march.leaf());
-                        float t_in = -kInf, t_out = kInf;
-                        for (int a = 0; a < 3; ++a) {
-                            const float lo_a = b.min()[a] - 0.5f, hi_a = b.max()[a] + 0.5f;
-                            if (D[a] == 0.f) {
-                                if (cam.C[a] < lo_a || cam.C[a] > hi_a) t_out = -kInf;
-                                continue;
-                            }
-                            const float t0 = (lo_a - cam.C[a]) / D[a],
-                                        t1 = (hi_a - cam.C[a]) / D[a];
-                            t_in = std::max(t_in, std::min(t0, t1));
-                            t_out = std::min(t_out, std::max(t0, t1));
-                        }
-                        if (t_in > z && t_in <= t_out) {
-                            z = t_in + 1e-3f * z_per_voxel;
-                        } else if (t_out < z || t_in > t_out) {
-                            const Coord origin = march.leaf()->origin();
-                            z = std::max(LeafExitZ(cam.C, D, origin), z) + 1e-3f * z_per_voxel;
-                        } else {
-                            z += z_per_voxel;
-                        }
-                    }
-                    continue;
-                }
-                if (have_prev && prev_v > 0.f && val <= 0.f) {
-                    // Nearest samples change sign between prev_z and z. Find the
-                    // crossing of the trilinear field from a voxel before to a voxel
-                    // after, in half-voxel steps, then refine it by regula falsi.
-                    const float h = 0.5f * z_per_voxel;
-                    float za = 0, fa = 0, zb = 0, fb = 0;
-                    bool found = false;
-                    {  // First try half a voxel around the nearest samples' crossing.
-                        const float z_est = prev_z + (z - prev_z) * prev_v / (prev_v - val);
-                        za = z_est - h;
-                        zb = z_est + h;
-                        found = march.Trilinear(at(za), &fa) && fa > 0.f &&
-                                march.Trilinear(at(zb), &fb) && fb <= 0.f;
-                    }
-                    bool have_a = false;
-                    if (!found) {  // ... else scan from a voxel before to one after
-                        za = prev_z - 2 * h;
-                        have_a = march.Trilinear(at(za), &fa);
-                    }
-                    for (int k = 1; !found; ++k) {
-                        const float zt = prev_z + (k - 2) * h;
-                        if (zt > z + 2 * h + 1e-6f * z_per_voxel) break;
-                        float ft = 0;
-                        if (!march.Trilinear(at(zt), &ft)) {
-                            have_a = false;
+    struct Task {
+        Task(const TsdfVolume& v, float min_weight, const ColorTree* color_tree)
+            : march(v, min_weight) {
+            if (color_tree) color.emplace(*color_tree);
+        }
+        RayMarcher march;
+        std::optional<openvdb::tree::ValueAccessor<const ColorTree>> color;
+        std::size_t hits = 0, steps = 0;
+    };
+    // The crossing between za (trilinear f > 0) and zb (f <= 0), at most a voxel apart: the
+    // secant. Trilinear interpolation reproduces a linear field exactly, so over a plane the
+    // secant is the crossing; iterating regula falsi measured no better on fused spheres and
+    // worse on noisy fusion (it follows the noise of single voxels).
+    const auto refine = [](float za, float fa, float zb, float fb) -> float {
+        return za + (zb - za) * fa / (fa - fb);
+    };
+    // z-depth of pixel (u, v)'s first + to - crossing in [z_lo, z_hi], 0 if none.
+    const auto cast = [&](Task& t, int u, int v, float z_lo, float z_hi) -> float {
+        const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
+        const float z_per_voxel = 1.f / D.norm();
+        const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
+        float z = z_lo, prev_z = 0, prev_v = 0;
+        bool have_prev = false;
+        float hit_z = 0;
+        int step = 0;
+        for (; step < 1 << 14 && z <= z_hi; ++step) {
+            const Eigen::Vector3f p = at(z);
+            float val = 0;
+            bool missing = false;
+            if (!t.march.Nearest(p, &val, &missing)) {
+                have_prev = false;
+                if (missing) {
+                    const Coord origin(FloorInt(p.x() + 0.5f) & ~7, FloorInt(p.y() + 0.5f) & ~7,
+                                       FloorInt(p.z() + 0.5f) & ~7);
+                    const float z_exit = LeafExitZ(cam.C, D, origin);
+                    z = std::max(z_exit, z) + 1e-3f * z_per_voxel;
+                } else {
+                    // Unobserved voxel of an allocated leaf: jump to where the
+                    // ray enters the leaf's observed box, or out of the leaf.
+                    const openvdb::CoordBBox b = ActiveBox(*t.march.leaf());
+                    float t_in = -kInf, t_out = kInf;
+                    for (int a = 0; a < 3; ++a) {
+                        const float lo_a = b.min()[a] - 0.5f, hi_a = b.max()[a] + 0.5f;
+                        if (D[a] == 0.f) {
+                            if (cam.C[a] < lo_a || cam.C[a] > hi_a) t_out = -kInf;
                             continue;
                         }
-                        if (have_a && fa > 0.f && ft <= 0.f) {
-                            zb = zt, fb = ft, found = true;
-                        } else {
-                            za = zt, fa = ft, have_a = true;
-                        }
+                        const float t0 = (lo_a - cam.C[a]) / D[a], t1 = (hi_a - cam.C[a]) / D[a];
+                        t_in = std::max(t_in, std::min(t0, t1));
+                        t_out = std::min(t_out, std::max(t0, t1));
                     }
-                    if (found) {
-                        for (int it = 0; it < 2; ++it) {
-                            const float zm = za + (zb - za) * fa / (fa - fb);
-                            float fm = 0;
-                            if (!march.Trilinear(at(zm), &fm)) break;
-                            if (std::abs(fm) < 1e-5f) {
-                                za = zb = zm;
-                                break;
-                            }
-                            if (fm > 0.f) {
-                                za = zm, fa = fm;
-                            } else {
-                                zb = zm, fb = fm;
-                            }
-                        }
-                        hit_z = za == zb ? za : za + (zb - za) * fa / (fa - fb);
-                        break;
+                    if (t_in > z && t_in <= t_out) {
+                        z = t_in + 1e-3f * z_per_voxel;
+                    } else if (t_out < z || t_in > t_out) {
+                        const Coord origin = t.march.leaf()->origin();
+                        z = std::max(LeafExitZ(cam.C, D, origin), z) + 1e-3f * z_per_voxel;
+                    } else {
+                        z += z_per_voxel;
                     }
-                    // No crossing of the trilinear field with all corners observed
-                    // (noise, or an unobserved corner as marching cubes skips): march on.
                 }
-                have_prev = true;
-                prev_v = val;
-                prev_z = z;
-                z += (val > 1.25f ? 0.8f * val : 1.f) * z_per_voxel;
+                continue;
             }
-            n_steps += step;
-            return hit_z;
-        };
-        // Normals and colour at a hit.
-        const auto shade = [&](int u, int v, float hit_z) {
-            const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
-            const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
-            const Eigen::Vector3f p = at(hit_z);
-            if (options.normals) {
-                Eigen::Vector3f g;
-                bool ok = true;
-                for (int a = 0; a < 3 && ok; ++a) {
-                    Eigen::Vector3f dp = Eigen::Vector3f::Zero();
-                    dp[a] = 1.f;
-                    float f1 = 0, f0 = 0;
-                    ok = march.Trilinear(p + dp, &f1) && march.Trilinear(p - dp, &f0);
-                    g[a] = f1 - f0;
+            if (have_prev && prev_v > 0.f && val <= 0.f) {
+                // Nearest samples change sign between prev_z and z. Find the
+                // crossing of the trilinear field from a voxel before to a voxel
+                // after, in half-voxel steps, then take the secant.
+                const float h = 0.5f * z_per_voxel;
+                float za = 0, fa = 0, zb = 0, fb = 0;
+                bool found = false;
+                {  // First try half a voxel around the nearest samples' crossing.
+                    const float z_est = prev_z + (z - prev_z) * prev_v / (prev_v - val);
+                    za = z_est - h;
+                    zb = z_est + h;
+                    found = t.march.Trilinear(at(za), &fa) && fa > 0.f &&
+                            t.march.Trilinear(at(zb), &fb) && fb <= 0.f;
                 }
-                if (ok && g.squaredNorm() > 0.f) {
-                    Eigen::Vector3f n = (cam_from_volume_R * g).normalized();
-                    if (n.dot(Eigen::Vector3f((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.f)) >
-                        0)
-                        n = -n;
-                    out.normal_in_cam(v, u) = cv::Vec3f(n.x(), n.y(), n.z());
+                bool have_a = false;
+                if (!found) {  // ... else scan from a voxel before to one after
+                    za = prev_z - 2 * h;
+                    have_a = t.march.Trilinear(at(za), &fa);
                 }
+                for (int k = 1; !found; ++k) {
+                    const float zt = prev_z + (k - 2) * h;
+                    if (zt > z + 2 * h + 1e-6f * z_per_voxel) break;
+                    float ft = 0;
+                    if (!t.march.Trilinear(at(zt), &ft)) {
+                        have_a = false;
+                        continue;
+                    }
+                    if (have_a && fa > 0.f && ft <= 0.f) {
+                        zb = zt, fb = ft, found = true;
+                    } else {
+                        za = zt, fa = ft, have_a = true;
+                    }
+                }
+                if (found) {
+                    hit_z = refine(za, fa, zb, fb);
+                    break;
+                }
+                // No crossing of the trilinear field with all corners observed
+                // (noise, or an unobserved corner as marching cubes skips): march on.
             }
-            if (cacc) {
-                const Coord ijk(FloorInt(p.x() + 0.5f), FloorInt(p.y() + 0.5f),
-                                FloorInt(p.z() + 0.5f));
-                const openvdb::Vec3s c = cacc->getValue(ijk);
-                const auto to8 = [](float x) {
-                    return static_cast<uchar>(std::clamp(x + 0.5f, 0.f, 255.f));
-                };
-                out.color(v, u) = cv::Vec3b(to8(c[0]), to8(c[1]), to8(c[2]));
+            have_prev = true;
+            prev_v = val;
+            prev_z = z;
+            z += (val > 1.25f ? 0.8f * val : 1.f) * z_per_voxel;
+        }
+        t.steps += step;
+        return hit_z;
+    };
+    // Normals and colour at a hit.
+    const auto shade = [&](Task& t, int u, int v, float hit_z) {
+        const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
+        const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
+        const Eigen::Vector3f p = at(hit_z);
+        if (options.normals) {
+            Eigen::Vector3f g;
+            bool ok = true;
+            for (int a = 0; a < 3 && ok; ++a) {
+                Eigen::Vector3f dp = Eigen::Vector3f::Zero();
+                dp[a] = 1.f;
+                float f1 = 0, f0 = 0;
+                ok = t.march.Trilinear(p + dp, &f1) && t.march.Trilinear(p - dp, &f0);
+                g[a] = f1 - f0;
             }
-        };
-        const auto tile_range = [&](int u, int v, float* z_lo, float* z_hi) {
-            const std::size_t t = static_cast<std::size_t>(v / kTile) * ntx + u / kTile;
-            *z_lo = std::max(tile_near_[t], options.near_m);
-            *z_hi = std::min(tile_far_[t], far_m);
-            return *z_lo <= *z_hi;
-        };
-        const int v_begin = rows.begin() * kTile, v_end = std::min(K.height, rows.end() * kTile);
-        // Coarse pass: every kCoarse-th pixel of these rows and of the next coarse row.
-        const int ncu = (K.width - 1) / kCoarse + 1;
-        const int cv_begin = v_begin / kCoarse,
-                  cv_end = std::min((K.height - 1) / kCoarse, (v_end - 1) / kCoarse + 1);
-        std::vector<float> coarse(static_cast<std::size_t>(cv_end - cv_begin + 1) * ncu, 0.f);
-        const auto coarse_at = [&](int cu, int cvv) -> float& {
-            return coarse[static_cast<std::size_t>(cvv - cv_begin) * ncu + cu];
-        };
-        if (options.coarse_to_fine) {
-            for (int cvv = cv_begin; cvv <= cv_end; ++cvv) {
+            if (ok && g.squaredNorm() > 0.f) {
+                Eigen::Vector3f n = (cam_from_volume_R * g).normalized();
+                if (n.dot(Eigen::Vector3f((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.f)) > 0)
+                    n = -n;
+                out.normal_in_cam(v, u) = cv::Vec3f(n.x(), n.y(), n.z());
+            }
+        }
+        if (t.color) {
+            const Coord ijk(FloorInt(p.x() + 0.5f), FloorInt(p.y() + 0.5f), FloorInt(p.z() + 0.5f));
+            const openvdb::Vec3s c = t.color->getValue(ijk);
+            const auto to8 = [](float x) {
+                return static_cast<uchar>(std::clamp(x + 0.5f, 0.f, 255.f));
+            };
+            out.color(v, u) = cv::Vec3b(to8(c[0]), to8(c[1]), to8(c[2]));
+        }
+    };
+    const auto tile_range = [&](int u, int v, float* z_lo, float* z_hi) {
+        const std::size_t t = static_cast<std::size_t>(v / kTile) * ntx + u / kTile;
+        *z_lo = std::max(tile_near_[t], options.near_m);
+        *z_hi = std::min(tile_far_[t], far_m);
+        return *z_lo <= *z_hi;
+    };
+    const int ncu = (K.width - 1) / kCoarse + 1, ncv = (K.height - 1) / kCoarse + 1;
+    coarse_.assign(options.coarse_to_fine ? static_cast<std::size_t>(ncu) * ncv : 0, 0.f);
+    const auto coarse_at = [&](int cu, int cvv) -> float {
+        return coarse_[static_cast<std::size_t>(cvv) * ncu + cu];
+    };
+    if (options.coarse_to_fine) {
+        tbb::parallel_for(tbb::blocked_range<int>(0, ncv), [&](const tbb::blocked_range<int>& r) {
+            Task t(volume, min_w, nullptr);
+            for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
                 for (int cu = 0; cu < ncu; ++cu) {
                     float z_lo, z_hi;
                     const int u = cu * kCoarse, v = cvv * kCoarse;
-                    if (tile_range(u, v, &z_lo, &z_hi)) coarse_at(cu, cvv) = cast(u, v, z_lo, z_hi);
+                    if (tile_range(u, v, &z_lo, &z_hi))
+                        coarse_[static_cast<std::size_t>(cvv) * ncu + cu] =
+                            cast(t, u, v, z_lo, z_hi);
                 }
             }
-        }
+            steps.local() += t.steps;
+        });
+    }
+    tbb::parallel_for(tbb::blocked_range<int>(0, nty), [&](const tbb::blocked_range<int>& rows) {
+        Task t(volume, min_w, color_tree);
+        const int v_begin = rows.begin() * kTile, v_end = std::min(K.height, rows.end() * kTile);
         for (int v = v_begin; v < v_end; ++v) {
             for (int u = 0; u < K.width; ++u) {
                 float z_lo, z_hi;
@@ -565,35 +586,89 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 float hit_z = 0;
                 bool done = false;
                 if (options.coarse_to_fine) {
-                    // The 4 coarse rays around the pixel: when they all hit within a few voxels
-                    // of each other, the pixel's ray starts just before the nearest of them.
                     const int cu0 = u / kCoarse, cv0 = v / kCoarse;
-                    const int cu1 = std::min(cu0 + 1, ncu - 1), cv1 = std::min(cv0 + 1, cv_end);
+                    const int cu1 = std::min(cu0 + 1, ncu - 1), cv1 = std::min(cv0 + 1, ncv - 1);
                     if (u % kCoarse == 0 && v % kCoarse == 0) {
                         hit_z = coarse_at(cu0, cv0);
                         done = true;
                     } else {
                         const float c[4] = {coarse_at(cu0, cv0), coarse_at(cu1, cv0),
                                             coarse_at(cu0, cv1), coarse_at(cu1, cv1)};
-                        const float lo = std::min(std::min(c[0], c[1]), std::min(c[2], c[3]));
-                        const float hi = std::max(std::max(c[0], c[1]), std::max(c[2], c[3]));
-                        if (lo > 0.f &&
-                            hi - lo <= kCoarseSpreadVoxels * voxel_m * std::max(1.f, hi)) {
-                            // 2 voxels of depth are at least 2 voxels along the ray.
-                            const float margin = 2.f * voxel_m;
-                            hit_z = cast(u, v, std::max(z_lo, lo - margin),
-                                         std::min(z_hi, hi + margin));
-                            done = hit_z > 0.f;
+                        float lo = kInf, hi = 0.f;
+                        for (const float ci : c) {
+                            if (ci > 0.f) lo = std::min(lo, ci);
+                            hi = std::max(hi, ci);
+                        }
+                        if (hi <= 0.f) {
+                            // All 4 coarse rays miss: so does this one, but for a surface
+                            // smaller than the coarse spacing (see coarse_to_fine).
+                            done = true;
+                        } else {
+                            // The nearest surface the coarse rays saw: the hits within a few
+                            // voxels of the nearest. 1/z is bilinear in the pixel over a plane,
+                            // so interpolating their 1/z predicts this pixel's hit on it.
+                            const float au = cu1 > cu0 ? (u - cu0 * kCoarse) / float(kCoarse) : 0.f;
+                            const float av = cv1 > cv0 ? (v - cv0 * kCoarse) / float(kCoarse) : 0.f;
+                            const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av,
+                                                au * av};
+                            float inv = 0, wsum = 0, inv_any = 0;
+                            int near = 0;
+                            for (int i = 0; i < 4; ++i) {
+                                if (!(c[i] > 0.f) ||
+                                    c[i] - lo > kCoarseSpreadVoxels * voxel_m * std::max(1.f, c[i]))
+                                    continue;
+                                inv += w[i] / c[i];
+                                wsum += w[i];
+                                inv_any += 1.f / c[i];
+                                ++near;
+                            }
+                            const bool one_surface = near == 4;
+                            const float z_pred = wsum > 0.f ? wsum / inv : near / inv_any;
+                            const Eigen::Vector3f D =
+                                cam.Direction(static_cast<float>(u), static_cast<float>(v));
+                            const float h = 0.5f / D.norm();  // half a voxel along the ray
+                            // Bracket the prediction within half a voxel; if both samples fall
+                            // on one side, once more around their secant's root (at most two
+                            // voxels away). A bracket means this pixel sees that surface.
+                            float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
+                            for (int attempt = 0; attempt < 2 && !done; ++attempt) {
+                                if (!t.march.Trilinear(cam.C + za * D, &fa) ||
+                                    !t.march.Trilinear(cam.C + zb * D, &fb))
+                                    break;
+                                t.steps += 2;
+                                if (fa > 0.f && fb <= 0.f) {
+                                    hit_z = refine(za, fa, zb, fb);
+                                    done = true;
+                                } else if (fa != fb) {
+                                    const float z0 = refine(za, fa, zb, fb);
+                                    if (!(std::abs(z0 - z_pred) <= 4.f * h)) break;
+                                    za = z0 - h;
+                                    zb = z0 + h;
+                                } else {
+                                    break;
+                                }
+                            }
+                            const float margin = 2.f * voxel_m;  // >= 2 voxels along the ray
+                            if (!done && one_surface) {
+                                hit_z = cast(t, u, v, std::max(z_lo, lo - margin),
+                                             std::min(z_hi, hi + margin));
+                                done = hit_z > 0.f;
+                            }
+                            // Several surfaces, or an edge: nothing lies nearer than the
+                            // nearest coarse hit but a surface smaller than the coarse spacing.
+                            if (!done) z_lo = std::max(z_lo, lo - margin);
                         }
                     }
                 }
-                if (!done) hit_z = cast(u, v, z_lo, z_hi);
+                if (!done) hit_z = cast(t, u, v, z_lo, z_hi);
                 if (!(hit_z > 0.f)) continue;
                 out.depth(v, u) = hit_z;
-                ++n_hits;
-                if (options.normals || cacc) shade(u, v, hit_z);
+                ++t.hits;
+                if (options.normals || t.color) shade(t, u, v, hit_z);
             }
         }
+        hits.local() += t.hits;
+        steps.local() += t.steps;
     });
     for (const std::size_t n : hits) out.hits += n;
     for (const std::size_t n : steps) out.march_steps += n;

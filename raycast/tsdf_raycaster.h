@@ -23,9 +23,13 @@ struct RaycastOptions {
     float far_m = 0.f;     // rays end at this z-depth, m; 0 = no limit but the map's extent
     bool normals = false;  // also compute unit normals (camera frame, facing the camera)
     bool color = false;    // also sample the colour grid (the volume must have one)
-    /// Cast every 4th pixel first; a pixel whose 4 coarse neighbours hit one surface starts its
-    /// ray 2 voxels before the nearest of them. Faster; can miss objects thinner than 4 pixels
-    /// that all 4 neighbours miss. false = every ray marches from its tile's depth bound.
+    /// Cast every 4th pixel of every 4th row first. Any other pixel then starts from the nearest
+    /// surface its 4 surrounding coarse rays hit: it interpolates their 1/z (exact over a plane),
+    /// brackets that depth within half a voxel with two trilinear samples and takes the secant,
+    /// marching only when the bracket fails (edges, curvature), and then from 2 voxels before the
+    /// nearest coarse hit. About 4x fewer samples. Can miss a surface smaller than the 4-pixel
+    /// coarse spacing in front of what the coarse rays see, or where all 4 of them miss. false =
+    /// every ray marches from its tile's depth bound.
     bool coarse_to_fine = true;
 
     /// @throws vantage::InvalidArgument naming the field and its value.
@@ -65,6 +69,7 @@ class TsdfRaycaster {
    private:
     const TsdfVolume* volume_;
     std::vector<float> tile_near_, tile_far_;  // per-tile depth bounds of the frustum's leaves
+    std::vector<float> coarse_;                // hits of the coarse pass, m (0 = miss)
 };
 
 /// Convenience: one raycast without keeping the raycaster.

@@ -206,6 +206,45 @@ TEST(TsdfRaycaster, OneAndTwoThreadsAreIdentical) {
     EXPECT_EQ(cv::norm(a.color, b.color, cv::NORM_INF), 0.0);
 }
 
+TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
+    // Three spheres in front of the wall give silhouettes (mixed coarse neighbours), curvature
+    // (predictions off by more than the bracket) and planes; small spheres (12 px and more) are
+    // larger than the coarse spacing, so both paths must find them.
+    AnalyticScene scene = SphereOnWall();
+    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
+    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    const auto K = testing::SmallCamera(320, 240);
+    const TsdfVolume volume = Fuse(scene, K);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    RaycastOptions full;
+    full.coarse_to_fine = false;
+    const RaycastImage a = Raycast(volume, K, pose), b = Raycast(volume, K, pose, full);
+    // Where both hit they agree closely.
+    const Errors ab = Compare(a.depth, b.depth);
+    EXPECT_GT(ab.both, 0.9 * K.width * K.height);
+    EXPECT_LE(ab.p99, 0.1 * kVoxel) << "median " << ab.median;
+    // Against the truth the coarse pass is no worse: as accurate, and it neither loses nor
+    // invents surface. (It finds a little more: the bracket at the predicted depth accepts
+    // cells of the partly observed wall edge where the full march's voxel steps lose the sign.)
+    const DepthImage truth = scene.Render(K, pose);
+    const Errors ea = Compare(a.depth, truth, /*skip_silhouettes=*/true),
+                 eb = Compare(b.depth, truth, /*skip_silhouettes=*/true);
+    EXPECT_LE(ea.median, 0.1 * kVoxel);
+    EXPECT_LE(ea.p99, eb.p99 + 0.05 * kVoxel);
+    EXPECT_LE(ea.only_truth, eb.only_truth + 0.001 * K.width * K.height);
+    EXPECT_LE(ea.only_cast, eb.only_cast + 0.001 * K.width * K.height);
+    EXPECT_LT(a.march_steps, b.march_steps / 2);  // the point of the coarse pass
+    // Both find the small spheres: their centres' pixels hit at the sphere's depth.
+    for (std::size_t i = 1; i < scene.spheres.size(); ++i) {
+        const Eigen::Vector3d c = pose.inverse() * scene.spheres[i].centre;
+        const int u = static_cast<int>(std::lround(K.fx * c.x() / c.z() + K.cx));
+        const int v = static_cast<int>(std::lround(K.fy * c.y() / c.z() + K.cy));
+        ASSERT_TRUE(u >= 0 && v >= 0 && u < K.width && v < K.height) << "sphere " << i;
+        EXPECT_NEAR(a.depth(v, u), c.z() - scene.spheres[i].radius, 2 * kVoxel) << "sphere " << i;
+        EXPECT_NEAR(b.depth(v, u), c.z() - scene.spheres[i].radius, 2 * kVoxel) << "sphere " << i;
+    }
+}
+
 TEST(TsdfRaycaster, NormalsAndColourOfAFusedWall) {
     AnalyticScene wall;
     wall.planes.push_back({Eigen::Vector3d(0, 0, -1), -2.0});
