@@ -150,6 +150,20 @@ class RayMarcher {
     /// The leaf of the last Nearest or Trilinear call (nullptr if not allocated).
     const FloatLeaf* leaf() const { return cur_.leaf; }
 
+    /// ActiveBox of leaf(), which must be allocated; computed once per cached leaf.
+    const openvdb::CoordBBox& LeafActiveBox() {
+        CacheEntry& e = cache_[Slot(origin_)];
+        if (!e.valid || e.origin != origin_) {  // evicted since: compute it uncached
+            scratch_box_ = ActiveBox(*cur_.leaf);
+            return scratch_box_;
+        }
+        if (!e.has_box) {
+            e.box = ActiveBox(*e.ref.leaf);
+            e.has_box = true;
+        }
+        return e.box;
+    }
+
     /// Trilinear TSDF (voxels) at p over the observed corners of its cell (weights renormalized);
     /// false when the observed corners carry less than kMinCellWeight of the interpolation
     /// weight. Noisy fusion leaves scattered unobserved voxels inside the band; requiring all 8
@@ -163,42 +177,51 @@ class RayMarcher {
             if (!Leaf(x, y, z)) return false;
             const int n = LeafOffset(x, y, z);
             static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
-            for (int i = 0; i < 8; ++i) {
-                seen[i] = Seen(cur_, n + kOff[i]);
-                c[i] = cur_.tsdf[n + kOff[i]];
+            for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kOff[i]];
+            if (!use_weight_) {
+                // The corners' mask bits: words x and x + 1, bits s, s + 1, s + 8, s + 9.
+                const auto& mask = cur_.leaf->getValueMask();
+                const int s = n & 63;
+                const std::uint64_t w0 = mask.getWord<std::uint64_t>(x & 7) >> s,
+                                    w1 = mask.getWord<std::uint64_t>((x & 7) + 1) >> s;
+                if ((w0 & w1 & 0x303u) == 0x303u) {
+                    *value = Lerp(c, fx, fy, fz) * inv_voxel_;
+                    return true;
+                }
+                for (int i = 0; i < 8; ++i) {
+                    seen[i] = (((i & 4) ? w1 : w0) >> (((i & 2) ? 8 : 0) + (i & 1))) & 1u;
+                }
+            } else {
+                for (int i = 0; i < 8; ++i) seen[i] = Seen(cur_, n + kOff[i]);
             }
         } else {
-            // The cell straddles leaves: read each corner from its leaf, probing each distinct
-            // leaf once (a small local table; the member cache stays with Nearest).
-            std::array<Coord, 8> origins;
-            std::array<LeafRef, 8> refs;
-            int n_leaves = 0;
-            for (int i = 0; i < 8; ++i) {
-                const int cx = x + (i >> 2), cy = y + ((i >> 1) & 1), cz = z + (i & 1);
-                const Coord o(cx & ~7, cy & ~7, cz & ~7);
-                int k = 0;
-                while (k < n_leaves && origins[k] != o) ++k;
-                if (k == n_leaves) {
-                    origins[k] = o;
-                    refs[k] = Probe(o);
-                    ++n_leaves;
+            // The cell straddles leaves: 2 to 8 of them, each through the leaf cache.
+            const int sx = (x & 7) == 7, sy = (y & 7) == 7, sz = (z & 7) == 7;
+            LeafRef refs[8];  // by (bx << 2 | by << 1 | bz); copies, as cache slots can collide
+            for (int bx = 0; bx <= sx; ++bx) {
+                for (int by = 0; by <= sy; ++by) {
+                    for (int bz = 0; bz <= sz; ++bz) {
+                        refs[bx << 2 | by << 1 | bz] =
+                            Lookup(Coord((x & ~7) + 8 * bx, (y & ~7) + 8 * by, (z & ~7) + 8 * bz));
+                    }
                 }
-                if (refs[k].leaf == nullptr) {
+            }
+            for (int i = 0; i < 8; ++i) {
+                const int ix = i >> 2, iy = (i >> 1) & 1, iz = i & 1;
+                const LeafRef& r = refs[(sx & ix) << 2 | (sy & iy) << 1 | (sz & iz)];
+                if (r.leaf == nullptr) {
                     seen[i] = false;
                     c[i] = 0.f;
                     continue;
                 }
-                const int n = LeafOffset(cx, cy, cz);
-                seen[i] = Seen(refs[k], n);
-                c[i] = refs[k].tsdf[n];
+                const int n = LeafOffset(x + ix, y + iy, z + iz);
+                seen[i] = Seen(r, n);
+                c[i] = r.tsdf[n];
             }
         }
         // c[i]: bit 2 = x, bit 1 = y, bit 0 = z.
         if (seen[0] & seen[1] & seen[2] & seen[3] & seen[4] & seen[5] & seen[6] & seen[7]) {
-            const float c00 = c[0] + (c[1] - c[0]) * fz, c01 = c[2] + (c[3] - c[2]) * fz;
-            const float c10 = c[4] + (c[5] - c[4]) * fz, c11 = c[6] + (c[7] - c[6]) * fz;
-            const float c0 = c00 + (c01 - c00) * fy, c1 = c10 + (c11 - c10) * fy;
-            *value = (c0 + (c1 - c0) * fx) * inv_voxel_;
+            *value = Lerp(c, fx, fy, fz) * inv_voxel_;
             return true;
         }
         float sum = 0, wsum = 0;
@@ -215,11 +238,19 @@ class RayMarcher {
     }
 
    private:
+    /// Trilinear interpolation of corners c (index bit 2 = x, bit 1 = y, bit 0 = z).
+    static float Lerp(const std::array<float, 8>& c, float fx, float fy, float fz) {
+        const float c00 = c[0] + (c[1] - c[0]) * fz, c01 = c[2] + (c[3] - c[2]) * fz;
+        const float c10 = c[4] + (c[5] - c[4]) * fz, c11 = c[6] + (c[7] - c[6]) * fz;
+        const float c0 = c00 + (c01 - c00) * fy, c1 = c10 + (c11 - c10) * fy;
+        return c0 + (c1 - c0) * fx;
+    }
+
     /// One allocated leaf's arrays (leaf == nullptr: not allocated).
-    struct LeafRef {
-        const FloatLeaf* leaf = nullptr;
-        const float* tsdf = nullptr;
-        const float* weight = nullptr;  // only read when use_weight_
+    struct LeafRef {  // no member initializers: the straddle path keeps 8 uninitialized
+        const FloatLeaf* leaf;
+        const float* tsdf;
+        const float* weight;  // only read when use_weight_
     };
 
     bool Seen(const LeafRef& r, int n) const {
@@ -227,16 +258,36 @@ class RayMarcher {
     }
 
     LeafRef Probe(const Coord& origin) {
-        LeafRef r;
+        LeafRef r{nullptr, nullptr, nullptr};
         r.leaf = tacc_.probeConstLeaf(origin);
         if (r.leaf == nullptr) return r;
         r.tsdf = r.leaf->buffer().data();
         if (use_weight_) {
             const FloatLeaf* w = wacc_.probeConstLeaf(origin);
-            if (w == nullptr) return LeafRef{};  // cannot happen: the grids share a topology
+            if (w == nullptr) return LeafRef{nullptr, nullptr, nullptr};  // shared topology: never
             r.weight = w->buffer().data();
         }
         return r;
+    }
+
+    /// The leaf at `origin` through a small direct-mapped cache: rays of one task revisit the
+    /// same few leaves, and cells straddling leaves would otherwise probe the tree per corner.
+    const LeafRef& Lookup(const Coord& origin) {
+        CacheEntry& e = cache_[Slot(origin)];
+        if (!e.valid || e.origin != origin) {
+            e.origin = origin;
+            e.ref = Probe(origin);
+            e.valid = true;
+            e.has_box = false;
+        }
+        return e.ref;
+    }
+
+    static unsigned Slot(const Coord& origin) {
+        return (static_cast<unsigned>(origin.x() >> 3) * 73856093u ^
+                static_cast<unsigned>(origin.y() >> 3) * 19349663u ^
+                static_cast<unsigned>(origin.z() >> 3) * 83492791u) &
+               (kCacheSize - 1);
     }
 
     /// Points cur_ at the leaf of voxel (x, y, z); false if it is not allocated.
@@ -245,17 +296,27 @@ class RayMarcher {
         if (origin != origin_ || first_) {
             first_ = false;
             origin_ = origin;
-            cur_ = Probe(origin);
+            cur_ = Lookup(origin);
         }
         return cur_.leaf != nullptr;
     }
 
+    struct CacheEntry {
+        Coord origin;
+        LeafRef ref{nullptr, nullptr, nullptr};
+        bool valid = false;
+        bool has_box = false;  // box is ActiveBox(*ref.leaf)
+        openvdb::CoordBBox box;
+    };
+    static constexpr unsigned kCacheSize = 64;  // a power of two
+    std::array<CacheEntry, kCacheSize> cache_;
     openvdb::tree::ValueAccessor<const FloatTree> tacc_, wacc_;
     const float inv_voxel_, min_w_;
     const bool use_weight_;
     Coord origin_;
     bool first_ = true;
-    LeafRef cur_;
+    LeafRef cur_{nullptr, nullptr, nullptr};
+    openvdb::CoordBBox scratch_box_;
 };
 
 /// z (m) where the ray C + z D leaves the nearest-voxel cell block of the leaf at `origin`.
@@ -448,7 +509,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 } else {
                     // Unobserved voxel of an allocated leaf: jump to where the
                     // ray enters the leaf's observed box, or out of the leaf.
-                    const openvdb::CoordBBox b = ActiveBox(*t.march.leaf());
+                    const openvdb::CoordBBox& b = t.march.LeafActiveBox();
                     float t_in = -kInf, t_out = kInf;
                     for (int a = 0; a < 3; ++a) {
                         const float lo_a = b.min()[a] - 0.5f, hi_a = b.max()[a] + 0.5f;
