@@ -8,6 +8,7 @@ add_library(vantage_cli STATIC
   depth_command.cpp
   bench_raycast_command.cpp
   bench_fusion_command.cpp
+  process.cpp
   report_command.cpp
   restore_command.cpp
   bench_restore_command.cpp

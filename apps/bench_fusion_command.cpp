@@ -31,13 +31,12 @@
 #include <vector>
 
 #include "apps/cli.h"
+#include "apps/process.h"
 #include "apps/stats.h"
 #include "datasets/image_io.h"
 #include "datasets/synthetic.h"
 #include "fusion/mesh.h"
 #include "fusion/mesh_eval.h"
-
-extern char** environ;
 
 namespace vantage::apps {
 namespace {
@@ -60,77 +59,6 @@ struct BenchFusionArgs {
     bool color = true;               // fuse colour (all engines)
     double eval_threshold_m = 0.02;  // completeness / precision threshold
 };
-
-std::string SelfExe() {
-    std::error_code ec;
-    const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-    return ec ? std::string() : p.string();
-}
-
-/// Resident set size of this process now, bytes (VmRSS), 0 if unknown.
-std::size_t CurrentRssBytes() {
-    std::ifstream in("/proc/self/status");
-    std::string key;
-    while (in >> key) {
-        if (key == "VmRSS:") {
-            std::size_t kib = 0;
-            in >> kib;
-            return kib * 1024;
-        }
-        in.ignore(1 << 12, '\n');
-    }
-    return 0;
-}
-
-/// Runs argv with extra environment variables, stdout and stderr into log_path; returns the
-/// exit status (128 + signal when killed, 127 when it could not start). fork + exec, not
-/// posix_spawn: Linux folds the pre-exec address space's high-water RSS into the child's
-/// ru_maxrss, and a vfork child shares (and would report) this process's peak; a forked one
-/// starts from this process's current RSS, which the bench keeps small while engines run.
-int RunProcess(const std::vector<std::string>& argv,
-               const std::map<std::string, std::string>& env,
-               const std::string& log_path) {
-    std::vector<std::string> env_strings;
-    for (char** e = environ; *e != nullptr; ++e) {
-        const std::string kv = *e;
-        const std::string key = kv.substr(0, kv.find('='));
-        if (env.count(key) == 0) env_strings.push_back(kv);
-    }
-    for (const auto& [k, v] : env) env_strings.push_back(k + "=" + v);
-    std::vector<char*> cargv, cenv;
-    for (const auto& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
-    cargv.push_back(nullptr);
-    for (const auto& e : env_strings) cenv.push_back(const_cast<char*>(e.c_str()));
-    cenv.push_back(nullptr);
-    const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0) return 127;
-    const pid_t pid = ::fork();
-    if (pid == 0) {  // child: only async-signal-safe calls until exec
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-        ::execve(cargv[0], cargv.data(), cenv.data());
-        ::_exit(127);
-    }
-    ::close(fd);
-    if (pid < 0) return 127;
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0) {
-        if (errno != EINTR) return 127;
-    }
-    if (WIFEXITED(status)) return WEXITSTATUS(status);
-    if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-    return 127;
-}
-
-json ReadJson(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) return nullptr;
-    try {
-        return json::parse(in);
-    } catch (const json::exception&) {
-        return nullptr;
-    }
-}
 
 /// The ground-truth mesh of a dataset folder: mesh_gt.ply (the built-in scene) or the one
 /// *_mesh.ply at its top (Replica); "" when there is none.
@@ -305,7 +233,7 @@ json RunBenchFusion(const BenchFusionArgs& args) {
                     json run = {{"dataset", c.label}, {"path", c.path}, {"voxel_size_m", voxel},
                                 {"engine", e.name},   {"repeat", rep},  {"out", dir},
                                 {"exit_code", rc}};
-                    const json summary = ReadJson((fs::path(dir) / "summary.json").string());
+                    const json summary = ReadJsonFile((fs::path(dir) / "summary.json").string());
                     if (rc == 0 && summary.is_object()) {
                         json s = summary;
                         s.erase("integrate_ms_per_frame");  // stays in the run's own file

@@ -4,6 +4,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -17,6 +18,7 @@
 #include <thread>
 
 #include "apps/cli.h"
+#include "apps/process.h"
 #include "apps/stats.h"
 #include "apps/depth_command.h"
 #include "apps/reconstruct_command.h"
@@ -44,6 +46,8 @@ struct BenchRaycastArgs {
     int repeats = 3;            // renders per pose and engine (the median is kept)
     int width = 0, height = 0;  // --size
     int peer_poses = 2;         // poses for the slow OpenVDB intersector
+    std::string open3d_peer;    // open3d_fusion_peer; "" = bench/ next to this binary
+    bool open3d = true;         // run Open3D's VoxelBlockGrid::RayCast when the peer exists
 };
 
 double MsSince(Clock::time_point t0) {
@@ -72,6 +76,98 @@ DepthImage OpenVdbRaycast(const TsdfVolume& v, const PinholeIntrinsics& K, const
         }
     });
     return out;
+}
+
+/// Open3D 0.16's VoxelBlockGrid::RayCast at the same poses, in the peer process (Open3D is
+/// linked into nothing else): it fuses the same depth frames itself (same voxel size,
+/// truncation, depth range; with colour, as its depth-only integration rejects Float32 depth),
+/// then raycasts each pose `repeats` times. Its engine row, or null
+/// with a note when it failed.
+template <typename Accuracy>
+nlohmann::json RunOpen3dRaycastPeer(const BenchRaycastArgs& a,
+                              const std::string& peer,
+                              const Sequence& seq,
+                              const FusionOptions& fo,
+                              const PinholeIntrinsics& K,
+                              const std::vector<std::size_t>& frames,
+                              const Accuracy& accuracy,
+                              std::vector<std::string>* notes) {
+    const fs::path dir = fs::path(a.out_dir) / "open3d";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    nlohmann::json spec = {{"width", K.width}, {"height", K.height}, {"fx", K.fx},
+                           {"fy", K.fy},       {"cx", K.cx},         {"cy", K.cy}};
+    spec["world_from_cam"] = nlohmann::json::array();
+    for (const std::size_t i : frames) {
+        const Eigen::Matrix4d m = seq.ColorPoseAt(seq.color[i].t)->matrix();
+        std::vector<double> row_major;
+        for (int r = 0; r < 4; ++r) {
+            for (int c = 0; c < 4; ++c) row_major.push_back(m(r, c));
+        }
+        spec["world_from_cam"].push_back(row_major);
+    }
+    const std::string poses = (dir / "poses.json").string();
+    WriteTextFileAtomic(poses, spec.dump() + "\n");
+    std::ostringstream vs, ts, dmin, dmax;
+    vs << std::setprecision(17) << a.voxel_size_m;
+    ts << std::setprecision(17) << fo.trunc_voxels;
+    dmin << std::setprecision(17) << fo.depth_min_m;
+    dmax << std::setprecision(17) << fo.depth_max_m;
+    std::vector<std::string> argv = {peer,
+                                     seq.root,
+                                     "--engine",
+                                     "tensor",
+                                     "--voxel-size",
+                                     vs.str(),
+                                     "--trunc-voxels",
+                                     ts.str(),
+                                     "--depth-min",
+                                     dmin.str(),
+                                     "--depth-max",
+                                     dmax.str(),
+                                     "--max-frames",
+                                     std::to_string(a.max_fused),
+                                     "--no-mesh",
+                                     "--raycast",
+                                     poses,
+                                     "--raycast-repeats",
+                                     std::to_string(a.repeats),
+                                     "--out",
+                                     (dir / "run").string(),
+                                     "--format",
+                                     ToString(a.reader.format),
+                                     "--camera",
+                                     a.reader.tum_camera};
+    if (!a.reader.intrinsics_file.empty()) {
+        argv.insert(argv.end(), {"--intrinsics", a.reader.intrinsics_file});
+    }
+    if (a.reader.depth_scale > 0) {
+        argv.insert(argv.end(), {"--depth-scale", std::to_string(a.reader.depth_scale)});
+    }
+    const std::string log = (dir / "log.txt").string();
+    const int rc =
+        RunProcess(argv, {{"OMP_WAIT_POLICY", "passive"}, {"OMP_NUM_THREADS", "2"}}, log);
+    const nlohmann::json summary = ReadJsonFile((dir / "run" / "summary.json").string());
+    if (rc != 0 || summary.is_null() || !summary["raycast"].is_object()) {
+        notes->push_back("Open3D peer failed (exit " + std::to_string(rc) + "), see " + log);
+        return nullptr;
+    }
+    const std::vector<double> ms = summary["raycast"]["ms_per_pose"].get<std::vector<double>>();
+    std::vector<DepthImage> maps;
+    DepthEncoding tiff;
+    tiff.kind = DepthEncoding::Kind::kFloatMeters;
+    for (std::size_t k = 0; k < ms.size(); ++k) {
+        maps.push_back(ReadDepthImage(
+            (dir / "run" / "raycast" / (std::to_string(k) + ".tiff")).string(), tiff));
+    }
+    nlohmann::json e = {{"engine", "Open3D VoxelBlockGrid::RayCast (its own fusion)"},
+                        {"threads", 2},
+                        {"ms_median", Median(ms)},
+                        {"ms_p90", Quantile(ms, 0.9)},
+                        {"open3d_version", summary["open3d_version"]},
+                        {"blocks", summary["volume"]["blocks_active"]}};
+    e.update(accuracy(maps));
+    return e;
 }
 
 nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
@@ -227,6 +323,19 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         std::swap(frames, keep);
         engines.push_back(e);
     }
+    std::vector<std::string> notes;
+    if (a.open3d) {  // Open3D 0.16 VoxelBlockGrid::RayCast, fused by Open3D from the same frames
+        std::string peer = a.open3d_peer;
+        if (peer.empty())
+            peer = (fs::path(SelfExe()).parent_path() / "bench" / "open3d_fusion_peer").string();
+        if (::access(peer.c_str(), X_OK) != 0) {
+            notes.push_back("Open3D peer not found at " + peer +
+                            " (configure with -DVANTAGE_WITH_OPEN3D=ON, or pass --open3d-peer)");
+        } else {
+            engines.push_back(RunOpen3dRaycastPeer(a, peer, seq, fo, K, frames, accuracy, &notes));
+            if (engines.back().is_null()) engines.erase(engines.end() - 1);
+        }
+    }
     const VolumeStats vs = volume.Stats();
     nlohmann::json j = {{"dataset", seq.root},
                         {"voxel_size_m", a.voxel_size_m},
@@ -236,7 +345,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
                         {"poses", frames.size()},
                         {"repeats", a.repeats},
                         {"hardware_threads", std::thread::hardware_concurrency()},
-                        {"engines", engines}};
+                        {"engines", engines},
+                        {"notes", notes}};
     WriteTextFileAtomic((fs::path(a.out_dir) / "raycast.json").string(), j.dump(2) + "\n");
     return j;
 }
@@ -268,6 +378,7 @@ std::string FormatBenchRaycast(const nlohmann::json& j) {
         }
         os << std::setprecision(1) << "   x" << e["ms_median"].get<double>() / ref << "\n";
     }
+    for (const auto& n : j["notes"]) os << "note: " << n.get<std::string>() << "\n";
     return os.str();
 }
 
@@ -294,6 +405,10 @@ void RegisterBenchRaycast(CLI::App& bench, CommandSet& set) {
     cmd->add_option("--peer-poses", args->peer_poses, "Poses for OpenVDB's intersector (0 = skip)")
         ->capture_default_str();
     cmd->add_option("--size", *size, "Render size WxH (centre crop of the colour camera)");
+    cmd->add_option("--open3d-peer", args->open3d_peer,
+                    "open3d_fusion_peer executable (default: bench/open3d_fusion_peer next to "
+                    "this binary, built with -DVANTAGE_WITH_OPEN3D=ON)");
+    cmd->add_flag("!--no-open3d", args->open3d, "Skip Open3D's VoxelBlockGrid::RayCast");
     set.Add(cmd, [args, format, size] {
         ApplyReaderFormat(*format, &args->reader);
         if (!size->empty()) std::tie(args->width, args->height) = ParseImageSize(*size, "--size");

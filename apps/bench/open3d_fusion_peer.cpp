@@ -21,6 +21,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -88,6 +89,9 @@ struct PeerArgs {
     int depth_sampling_stride = 4; // legacy: pixel stride when finding touched units, > 0
     int block_count = 10000;       // tensor: initial hash-map capacity in blocks, > 0
     double weight_threshold = 0;   // tensor: a vertex needs weight > this; 0 = legacy's rule
+    std::string raycast_poses;     // tensor: JSON of camera and poses to raycast after fusion
+    int raycast_repeats = 3;       // raycasts per pose (the median is kept), > 0
+    bool mesh = true;              // extract and write the mesh
 
     double sdf_trunc_m() const { return trunc_voxels * voxel_size_m; }
 
@@ -110,6 +114,10 @@ struct PeerArgs {
         VANTAGE_CHECK_ARG(block_count > 0, "--block-count = " << block_count << ", need > 0");
         VANTAGE_CHECK_ARG(weight_threshold >= 0,
                           "--weight-threshold = " << weight_threshold << ", need >= 0");
+        VANTAGE_CHECK_ARG(raycast_repeats > 0,
+                          "--raycast-repeats = " << raycast_repeats << ", need > 0");
+        VANTAGE_CHECK_ARG(raycast_poses.empty() || engine == EngineKind::kTensor,
+                          "--raycast needs --engine tensor (ScalableTSDFVolume has no raycast)");
     }
 };
 
@@ -135,6 +143,11 @@ class PeerVolume {
     virtual void ExtractMesh() = 0;
     /// The extracted mesh as a legacy TriangleMesh (any conversion is not timed).
     virtual std::shared_ptr<o3d::geometry::TriangleMesh> TakeMesh() = 0;
+    /// z-depth (m, 0 = miss) of the fused surface in camera K at cam_from_world; *ms is the
+    /// time of the raycast call alone. Only the tensor engine has one (Validate rejects others).
+    virtual vantage::DepthImage RayCast(const vantage::PinholeIntrinsics& K,
+                                        const Eigen::Matrix4d& cam_from_world,
+                                        double* ms) = 0;
     /// Engine facts for the summary (class, allocated units, bytes per voxel). Non-const:
     /// VoxelBlockGrid::GetHashMap is.
     virtual nlohmann::json Facts() = 0;
@@ -182,6 +195,11 @@ class LegacyVolume final : public PeerVolume {
     void ExtractMesh() override { mesh_ = volume_.ExtractTriangleMesh(); }
 
     std::shared_ptr<o3d::geometry::TriangleMesh> TakeMesh() override { return std::move(mesh_); }
+
+    vantage::DepthImage RayCast(const vantage::PinholeIntrinsics&, const Eigen::Matrix4d&,
+                                double*) override {
+        throw vantage::InvalidArgument("ScalableTSDFVolume has no raycast");
+    }
 
     nlohmann::json Facts() override {
         const auto units = static_cast<std::int64_t>(volume_.volume_units_.size());
@@ -290,6 +308,36 @@ class TensorVolume final : public PeerVolume {
         return std::make_shared<o3d::geometry::TriangleMesh>(mesh_.ToLegacy());
     }
 
+    /// VoxelBlockGrid::RayCast over every block but the dummy (its range map culls what is out
+    /// of view), at the fusion's truncation and weight threshold.
+    vantage::DepthImage RayCast(const vantage::PinholeIntrinsics& K,
+                                const Eigen::Matrix4d& cam_from_world,
+                                double* ms) override {
+        namespace core = o3d::core;
+        if (raycast_blocks_.NumElements() == 0) raycast_blocks_ = RealBlockCoordinates();
+        const core::Tensor intrinsic(std::vector<double>{K.fx, 0, K.cx, 0, K.fy, K.cy, 0, 0, 1},
+                                     {3, 3}, core::Float64, cpu_);
+        const core::Tensor extrinsic = core::eigen_converter::EigenMatrixToTensor(cam_from_world);
+        const auto t0 = Clock::now();
+        const auto result =
+                grid_.RayCast(raycast_blocks_, intrinsic, extrinsic, K.width, K.height, {"depth"},
+                              1.0f, static_cast<float>(args_.depth_min_m),
+                              static_cast<float>(args_.depth_max_m),
+                              static_cast<float>(args_.weight_threshold),
+                              static_cast<float>(args_.trunc_voxels));
+        *ms = MillisecondsSince(t0);
+        const core::Tensor d = result.at("depth").To(core::Float32).Contiguous();
+        const float* src = d.GetDataPtr<float>();
+        vantage::DepthImage out(K.height, K.width);
+        for (int v = 0; v < out.rows; ++v) {
+            for (int u = 0; u < out.cols; ++u) {
+                const float z = src[static_cast<std::size_t>(v) * K.width + u];
+                out(v, u) = std::isfinite(z) && z > 0.f ? z : 0.f;
+            }
+        }
+        return out;
+    }
+
     nlohmann::json Facts() override {
         const std::int64_t capacity = grid_.GetHashMap().GetCapacity();
         const std::int64_t bytes_per_voxel = args_.color ? 4 + 2 + 6 : 4 + 2;
@@ -346,6 +394,25 @@ class TensorVolume final : public PeerVolume {
         return k[0] == kFarBlock && k[1] == kFarBlock && k[2] == kFarBlock;
     }
 
+    /// Coordinates (N x 3 Int32) of every block but the dummy.
+    o3d::core::Tensor RealBlockCoordinates() {
+        namespace core = o3d::core;
+        const core::HashMap hash = grid_.GetHashMap();
+        const core::Tensor active = hash.GetActiveIndices().To(core::Int64);
+        const core::Tensor keys =
+                hash.GetKeyTensor().IndexGet({active}).To(core::Int32).Contiguous();
+        const std::int64_t n = keys.GetShape(0);
+        const int* k = keys.GetDataPtr<int>();
+        std::vector<int> kept;
+        for (std::int64_t i = 0; i < n; ++i) {
+            if (k[3 * i] == kFarBlock && k[3 * i + 1] == kFarBlock && k[3 * i + 2] == kFarBlock)
+                continue;
+            kept.insert(kept.end(), k + 3 * i, k + 3 * i + 3);
+        }
+        return core::Tensor(kept, {static_cast<std::int64_t>(kept.size() / 3), 3}, core::Int32,
+                            cpu_);
+    }
+
     // Block coordinate of the dummy: far from any data, and x block_resolution (16) voxels
     // = 2^20 stays exact in float.
     static constexpr int kFarBlock = -(1 << 16);
@@ -358,7 +425,8 @@ class TensorVolume final : public PeerVolume {
     o3d::t::geometry::VoxelBlockGrid grid_;
     o3d::core::Tensor depth_, color_, intrinsic_, extrinsic_;
     o3d::t::geometry::TriangleMesh mesh_;
-    bool slot0_was_dummy_ = true;  // at the end of integration
+    o3d::core::Tensor raycast_blocks_;  // every real block, gathered at the first raycast
+    bool slot0_was_dummy_ = true;       // at the end of integration
     double repack_seconds_ = 0;
 };
 
@@ -414,6 +482,58 @@ void FilterDepthRange(const vantage::DepthImage& depth_m,
             dst[u] = (vantage::IsValidDepth(d) && d >= lo && d < hi) ? d : 0.f;
         }
     }
+}
+
+/// Raycasts the fused volume at the poses of args.raycast_poses, a JSON object {"width",
+/// "height", "fx", "fy", "cx", "cy", "world_from_cam": [[16 numbers, row-major], ...]}, each
+/// args.raycast_repeats times; writes DIR/raycast/<k>.tiff (float metres, 0 = miss) and returns
+/// {"ms_per_pose": medians, "repeats", "poses", "size"}.
+nlohmann::json RunRaycasts(const PeerArgs& args, PeerVolume* volume) {
+    std::ifstream in(args.raycast_poses);
+    if (!in) throw vantage::IoError(args.raycast_poses, "cannot open the raycast poses");
+    nlohmann::json spec;
+    try {
+        spec = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+        throw vantage::IoError(args.raycast_poses, std::string("not JSON: ") + e.what());
+    }
+    vantage::PinholeIntrinsics K;
+    K.width = spec.at("width").get<int>();
+    K.height = spec.at("height").get<int>();
+    K.fx = spec.at("fx").get<double>();
+    K.fy = spec.at("fy").get<double>();
+    K.cx = spec.at("cx").get<double>();
+    K.cy = spec.at("cy").get<double>();
+    K.Validate();
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::path(args.out_dir) / "raycast";
+    fs::create_directories(dir);
+    std::vector<double> ms_per_pose;
+    for (const auto& m : spec.at("world_from_cam")) {
+        const std::vector<double> a = m.get<std::vector<double>>();
+        VANTAGE_CHECK_ARG(a.size() == 16, "raycast pose with " << a.size() << " numbers, need 16");
+        Eigen::Matrix4d world_from_cam;
+        for (int r = 0; r < 4; ++r) {
+            for (int c = 0; c < 4; ++c) world_from_cam(r, c) = a[4 * r + c];
+        }
+        const Eigen::Matrix4d cam_from_world = world_from_cam.inverse();
+        std::vector<double> ms;
+        vantage::DepthImage depth;
+        for (int r = 0; r < args.raycast_repeats; ++r) {
+            double t = 0;
+            depth = volume->RayCast(K, cam_from_world, &t);
+            ms.push_back(t);
+        }
+        std::sort(ms.begin(), ms.end());
+        ms_per_pose.push_back(Percentile(ms, 0.5));
+        vantage::WriteDepthTiff(
+                (dir / (std::to_string(ms_per_pose.size() - 1) + ".tiff")).string(), depth);
+    }
+    return {{"ms_per_pose", ms_per_pose},
+            {"repeats", args.raycast_repeats},
+            {"poses", ms_per_pose.size()},
+            {"size", {K.width, K.height}},
+            {"folder", dir.string()}};
 }
 
 nlohmann::json RunPeer(const PeerArgs& args) {
@@ -499,17 +619,26 @@ nlohmann::json RunPeer(const PeerArgs& args) {
     const std::int64_t rss_after_integrate = PeakRssBytes();
     volume->FinishIntegration();
 
-    const auto t_mesh = Clock::now();
-    volume->ExtractMesh();
-    const double mesh_seconds = MillisecondsSince(t_mesh) / 1e3;
-    const std::shared_ptr<o3d::geometry::TriangleMesh> mesh = volume->TakeMesh();
+    const nlohmann::json raycast = args.raycast_poses.empty()
+                                           ? nlohmann::json(nullptr)
+                                           : RunRaycasts(args, volume.get());
+
+    double mesh_seconds = 0;
+    std::shared_ptr<o3d::geometry::TriangleMesh> mesh;
     const std::string mesh_path = (fs::path(args.out_dir) / "mesh.ply").string();
     const std::string summary_path = (fs::path(args.out_dir) / "summary.json").string();
-    if (!o3d::io::WriteTriangleMesh(mesh_path, *mesh, /*write_ascii=*/false, /*compressed=*/false,
-                                    /*write_vertex_normals=*/mesh->HasVertexNormals(),
-                                    /*write_vertex_colors=*/mesh->HasVertexColors(),
-                                    /*write_triangle_uvs=*/false)) {
-        throw vantage::IoError(mesh_path, "Open3D could not write the mesh");
+    if (args.mesh) {
+        const auto t_mesh = Clock::now();
+        volume->ExtractMesh();
+        mesh_seconds = MillisecondsSince(t_mesh) / 1e3;
+        mesh = volume->TakeMesh();
+        if (!o3d::io::WriteTriangleMesh(mesh_path, *mesh, /*write_ascii=*/false,
+                                        /*compressed=*/false,
+                                        /*write_vertex_normals=*/mesh->HasVertexNormals(),
+                                        /*write_vertex_colors=*/mesh->HasVertexColors(),
+                                        /*write_triangle_uvs=*/false)) {
+            throw vantage::IoError(mesh_path, "Open3D could not write the mesh");
+        }
     }
 
     double integrate_total_ms = 0;
@@ -559,8 +688,12 @@ nlohmann::json RunPeer(const PeerArgs& args) {
     j["load_ms"] = TimingStats(load_ms, args.warmup_frames);
     j["integrate_seconds_total"] = integrate_total_ms / 1e3;
     j["mesh_seconds"] = mesh_seconds;
-    j["mesh"] = {{"vertices", mesh->vertices_.size()}, {"triangles", mesh->triangles_.size()}};
-    j["outputs"] = {{"mesh", mesh_path}, {"summary", summary_path}};
+    j["mesh"] = mesh ? nlohmann::json{{"vertices", mesh->vertices_.size()},
+                                      {"triangles", mesh->triangles_.size()}}
+                     : nlohmann::json(nullptr);
+    j["raycast"] = raycast;
+    j["outputs"] = {{"mesh", mesh ? nlohmann::json(mesh_path) : nlohmann::json(nullptr)},
+                    {"summary", summary_path}};
     j["peak_rss_bytes"] = PeakRssBytes();
     j["peak_rss_bytes_after_integrate"] = rss_after_integrate;
     j["rss_bytes_at_start"] = rss_at_start;
@@ -613,6 +746,13 @@ int main(int argc, char** argv) {
     app.add_option("--weight-threshold", args.weight_threshold,
                    "tensor: marching cubes needs weight > this at all 8 corners")
             ->capture_default_str();
+    app.add_option("--raycast", args.raycast_poses,
+                   "tensor: after fusion, raycast the camera and poses of this JSON file")
+            ->check(CLI::ExistingFile);
+    app.add_option("--raycast-repeats", args.raycast_repeats, "Raycasts per pose (median kept)")
+            ->capture_default_str();
+    bool no_mesh = false;
+    app.add_flag("--no-mesh", no_mesh, "Skip mesh extraction");
     app.add_option("--format", format, "Dataset format: auto|tum|frames|redwood|replica|middlebury")
             ->capture_default_str();
     app.add_option("--intrinsics", args.reader.intrinsics_file,
@@ -641,13 +781,14 @@ int main(int argc, char** argv) {
     try {
         args.engine = engine == "tensor" ? EngineKind::kTensor : EngineKind::kLegacy;
         args.color = !no_color;
+        args.mesh = !no_mesh;
         args.reader.format = vantage::ParseDatasetFormat(format);
         const nlohmann::json j = RunPeer(args);
         const auto& t = j["integrate_ms"];
         std::cout << j["engine"].get<std::string>() << ": " << j["frames_fused"] << " frames, "
                   << "integrate median " << t["median"].get<double>() << " ms, p90 "
                   << t["p90"].get<double>() << " ms, mesh " << j["mesh_seconds"].get<double>()
-                  << " s, " << j["mesh"]["vertices"] << " vertices, " << j["mesh"]["triangles"]
+                  << " s, " << (j["mesh"].is_null() ? nlohmann::json(0) : j["mesh"]["triangles"])
                   << " triangles, peak RSS " << j["peak_rss_bytes"].get<std::int64_t>() / 1048576
                   << " MiB, " << j["threads"] << " threads -> " << args.out_dir << "\n";
     } catch (const vantage::InvalidArgument& e) {
