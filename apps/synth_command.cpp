@@ -16,6 +16,7 @@ nlohmann::json RunSynth(const SynthArgs& args) {
     return {{"out", args.out_dir},
             {"color_frames", summary.num_color_frames},
             {"depth_frames", summary.num_depth_frames},
+            {"moved_object", args.options.moved_object},
             {"valid_fraction", summary.valid_fraction}};
 }
 
@@ -37,6 +38,9 @@ void RegisterSynthCommand(CLI::App& app, CommandSet& set) {
                     "Depth capture delay after colour, seconds")
             ->capture_default_str();
     cmd->add_flag("--no-noise", *no_noise, "Measured depth = exact depth (sensor model off)");
+    cmd->add_flag("--moved-object", args->options.moved_object,
+                  "The sphere on the table moves 0.61 m across it at the middle colour frame "
+                  "(recorded in synth.json)");
     cmd->add_flag("--overwrite", args->overwrite, "Replace an existing output folder");
     set.Add(cmd, [args, size, no_noise] {
         if (!size->empty()) {

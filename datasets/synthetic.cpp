@@ -45,14 +45,18 @@ class RayCaster {
         int index = -1;                 // primitive index in the description
     };
 
-    RayCaster(const SynthSceneDescription& description, const Eigen::Vector3d& origin_w)
-        : description_(description), origin_w_(origin_w) {
+    // world_from_local: the pose of every primitive (the scene at one time), same indexing.
+    RayCaster(const SynthSceneDescription& description,
+              const std::vector<Pose>& world_from_local,
+              const Eigen::Vector3d& origin_w)
+        : description_(description), world_from_local_(world_from_local), origin_w_(origin_w) {
         const auto& prims = description.primitives;
         for (int i = 0; i < static_cast<int>(prims.size()); ++i) {
             const SynthPrimitive& p = prims[i];
+            const Pose& pose = world_from_local[i];
             Item item;
-            item.local_from_world = p.world_from_local.linear().transpose();
-            item.origin_l = item.local_from_world * (origin_w - p.world_from_local.translation());
+            item.local_from_world = pose.linear().transpose();
+            item.origin_l = item.local_from_world * (origin_w - pose.translation());
             item.size = p.size_m;
             item.index = i;
             groups_[static_cast<int>(p.shape)].push_back(item);
@@ -69,7 +73,7 @@ class RayCaster {
             for (Item& it : group) {
                 const SynthPrimitive& p = description_.primitives[it.index];
                 const Eigen::Vector3d c =
-                    cam_from_world_r * (p.world_from_local.translation() - origin_w_);
+                    cam_from_world_r * (world_from_local_[it.index].translation() - origin_w_);
                 const double rho = BoundingRadius(p) * (1.0 + 1e-9) + 1e-9;
                 if (c.z() - rho < 1e-6 * (1.0 + c.norm())) continue;  // whole image
                 double u0 = internal::kRayMiss, u1 = -internal::kRayMiss;
@@ -126,9 +130,9 @@ class RayCaster {
                  Eigen::Vector3d* p_l,
                  Eigen::Vector3d* n_l) const {
         const SynthPrimitive& prim = description_.primitives[hit.index];
-        const Eigen::Matrix3d local_from_world = prim.world_from_local.linear().transpose();
-        const Eigen::Vector3d o_l =
-            local_from_world * (origin_w_ - prim.world_from_local.translation());
+        const Pose& world_from_local = world_from_local_[hit.index];
+        const Eigen::Matrix3d local_from_world = world_from_local.linear().transpose();
+        const Eigen::Vector3d o_l = local_from_world * (origin_w_ - world_from_local.translation());
         *p_l = o_l + hit.t * (local_from_world * d_w);
         switch (prim.shape) {
             case SynthShape::kBox:
@@ -180,6 +184,7 @@ class RayCaster {
     }
 
     const SynthSceneDescription& description_;
+    const std::vector<Pose>& world_from_local_;
     const Eigen::Vector3d origin_w_;
     std::array<std::vector<Item>, 4> groups_;
 };
@@ -303,9 +308,9 @@ class MeshBuilder {
   public:
     explicit MeshBuilder(SynthMesh* mesh) : mesh_(mesh) {}
 
-    // Starts a primitive: later vertices are given in its local frame.
-    void Begin(const SynthPrimitive& prim) {
-        world_from_local_ = prim.world_from_local;
+    // Starts a primitive placed at world_from_local: later vertices are given in its local frame.
+    void Begin(const SynthPrimitive& prim, const Pose& world_from_local) {
+        world_from_local_ = world_from_local;
         local_.clear();
         const Eigen::Vector3d& c = prim.material.base_rgb;
         color_ = {ToU8(c.x()), ToU8(c.y()), ToU8(c.z())};
@@ -491,6 +496,14 @@ void SensorModelOptions::Validate() const {
 
 void SynthPrimitive::Validate() const {
     ValidatePose(world_from_local, "SynthPrimitive::world_from_local", 1e-9);
+    if (world_from_local_after) {
+        ValidatePose(*world_from_local_after, "SynthPrimitive::world_from_local_after", 1e-9);
+    } else {
+        VANTAGE_CHECK_ARG(moved_at_ns == 0, "SynthPrimitive::moved_at_ns = "
+                                                << moved_at_ns
+                                                << " but world_from_local_after is unset (a "
+                                                   "static primitive keeps moved_at_ns = 0)");
+    }
     VANTAGE_CHECK_ARG(size_m.allFinite(), "SynthPrimitive::size_m is not finite");
     switch (shape) {
         case SynthShape::kBox:
@@ -775,13 +788,34 @@ Pose SyntheticScene::CameraAt(Timestamp t) const {
     return MakePose(position + shake_t, rot);
 }
 
+std::vector<Pose> SyntheticScene::PosesAt(std::optional<Timestamp> t) const {
+    std::vector<Pose> poses;
+    poses.reserve(description_.primitives.size());
+    for (const SynthPrimitive& p : description_.primitives) {
+        poses.push_back(t ? p.WorldFromLocalAt(*t) : p.world_from_local);
+    }
+    return poses;
+}
+
+SynthRayHit SyntheticScene::CastRay(const Eigen::Vector3d& origin_w,
+                                    const Eigen::Vector3d& dir_w,
+                                    Timestamp t) const {
+    return Cast(origin_w, dir_w, PosesAt(t));
+}
+
 SynthRayHit SyntheticScene::CastRay(const Eigen::Vector3d& origin_w,
                                     const Eigen::Vector3d& dir_w) const {
+    return Cast(origin_w, dir_w, PosesAt(std::nullopt));
+}
+
+SynthRayHit SyntheticScene::Cast(const Eigen::Vector3d& origin_w,
+                                 const Eigen::Vector3d& dir_w,
+                                 const std::vector<Pose>& world_from_local) const {
     VANTAGE_CHECK_ARG(origin_w.allFinite() && dir_w.allFinite() && dir_w.squaredNorm() > 0.0,
                       "SyntheticScene::CastRay: bad ray origin "
                           << origin_w.transpose() << " direction " << dir_w.transpose());
     const Eigen::Vector3d d = dir_w.normalized();
-    const RayCaster caster(description_, origin_w);
+    const RayCaster caster(description_, world_from_local, origin_w);
     const RayCaster::Hit hit = caster.Intersect(d);
     SynthRayHit out;
     if (hit.index < 0) return out;
@@ -790,13 +824,25 @@ SynthRayHit SyntheticScene::CastRay(const Eigen::Vector3d& origin_w,
     out.distance_m = hit.t;
     out.primitive_index = hit.index;
     out.object_id = description_.primitives[hit.index].object_id;
-    out.normal_w = description_.primitives[hit.index].world_from_local.linear() * n_l;
+    out.normal_w = world_from_local[hit.index].linear() * n_l;
     if (out.normal_w.dot(d) > 0.0) out.normal_w = -out.normal_w;
     return out;
 }
 
 SynthRender SyntheticScene::RenderGroundTruth(const PinholeIntrinsics& K,
+                                              const Pose& world_from_cam,
+                                              Timestamp t) const {
+    return Render(K, world_from_cam, PosesAt(t));
+}
+
+SynthRender SyntheticScene::RenderGroundTruth(const PinholeIntrinsics& K,
                                               const Pose& world_from_cam) const {
+    return Render(K, world_from_cam, PosesAt(std::nullopt));
+}
+
+SynthRender SyntheticScene::Render(const PinholeIntrinsics& K,
+                                   const Pose& world_from_cam,
+                                   const std::vector<Pose>& world_from_local) const {
     K.Validate();
     ValidatePose(world_from_cam, "SyntheticScene::RenderGroundTruth world_from_cam", 1e-6);
     SynthRender out;
@@ -806,7 +852,7 @@ SynthRender SyntheticScene::RenderGroundTruth(const PinholeIntrinsics& K,
     out.normal_in_cam.create(K.height, K.width);
 
     const Eigen::Matrix3d world_from_cam_r = world_from_cam.linear();
-    RayCaster caster(description_, world_from_cam.translation());
+    RayCaster caster(description_, world_from_local, world_from_cam.translation());
     caster.CullToImage(K, world_from_cam_r);
     const Eigen::Matrix3d cam_from_world_r = world_from_cam_r.transpose();
     const double fx = K.fx, fy = K.fy, cx = K.cx, cy = K.cy;
@@ -843,7 +889,7 @@ SynthRender SyntheticScene::RenderGroundTruth(const PinholeIntrinsics& K,
                     const SynthPrimitive& prim = prims[hit.index];
                     Eigen::Vector3d p_l, n_l;
                     caster.Surface(hit, d_w, &p_l, &n_l);
-                    Eigen::Vector3d n_w = prim.world_from_local.linear() * n_l;
+                    Eigen::Vector3d n_w = world_from_local[hit.index].linear() * n_l;
                     if (n_w.dot(d_w) > 0.0) n_w = -n_w;  // face the camera (two-sided rectangles)
                     const Eigen::Vector3d p_w = world_from_cam.translation() + hit.t * d_w;
                     const Eigen::Vector3d albedo =
@@ -962,7 +1008,7 @@ SynthMesh SyntheticScene::GroundTruthMesh(double max_chord_error_m) const {
     SynthMesh mesh;
     MeshBuilder mb(&mesh);
     for (const SynthPrimitive& prim : description_.primitives) {
-        mb.Begin(prim);
+        mb.Begin(prim, prim.FinalWorldFromLocal());
         switch (prim.shape) {
             case SynthShape::kBox:
                 TessellateBox(prim, &mb);

@@ -15,6 +15,7 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -111,16 +112,33 @@ struct SynthMaterial {
     double period_m = 0.2;  // pattern period in surface coordinates, m, > 0
 };
 
-/// One analytic primitive of the scene.
+/// One analytic primitive of the scene. A primitive may move once, instantaneously: it is at
+/// world_from_local for t < moved_at_ns and at *world_from_local_after from t = moved_at_ns on
+/// (see WorldFromLocalAt). Its texture moves with it (patterns live in local coordinates).
 struct SynthPrimitive {
     SynthShape shape = SynthShape::kBox;
-    Pose world_from_local = Pose::Identity();  // the shape's local frame (see SynthShape)
+    Pose world_from_local = Pose::Identity();  // the shape's local frame (see SynthShape); the
+                                               // pose before the move, if any
     Eigen::Vector3d size_m{0.5, 0.5, 0.5};     // shape parameters, m (see SynthShape), > 0
     std::uint8_t object_id = 1;                // index into SynthSceneDescription::objects, >= 1
     SynthMaterial material;
+    std::optional<Pose> world_from_local_after;  // rigid pose from moved_at_ns on; unset = static
+    Timestamp moved_at_ns = 0;  // time of the move, ns (same clock as CameraAt); must stay 0
+                                // when world_from_local_after is unset
 
-    /// @throws vantage::InvalidArgument on a non-rigid pose, a non-positive size or a bad
-    ///         material.
+    /// True if the primitive has a second pose.
+    bool moves() const { return world_from_local_after.has_value(); }
+    /// The pose at time t: world_from_local before moved_at_ns, world_from_local_after from it on.
+    const Pose& WorldFromLocalAt(Timestamp t) const {
+        return moves() && t >= moved_at_ns ? *world_from_local_after : world_from_local;
+    }
+    /// The pose after every move (world_from_local_after if set, else world_from_local).
+    const Pose& FinalWorldFromLocal() const {
+        return moves() ? *world_from_local_after : world_from_local;
+    }
+
+    /// @throws vantage::InvalidArgument on a non-rigid pose (either one), a non-positive size, a
+    ///         bad material, or a moved_at_ns != 0 without world_from_local_after.
     void Validate() const;
 };
 
@@ -255,7 +273,15 @@ class SyntheticScene {
     /// Exact CPU ray caster: one ray per pixel centre, nearest intersection over all primitives,
     /// computed in double (primitives whose projected bounding box misses a pixel are skipped,
     /// which never changes a hit). Depth is z-depth, 0 on a miss (none inside the default room).
+    /// The scene as it is at time t (ns): every primitive at WorldFromLocalAt(t).
     /// Parallel over rows; the result does not depend on the thread count.
+    /// @throws vantage::InvalidArgument if K is invalid or world_from_cam is not rigid.
+    SynthRender RenderGroundTruth(const PinholeIntrinsics& K,
+                                  const Pose& world_from_cam,
+                                  Timestamp t) const;
+    /// The scene at the start: every primitive at world_from_local, i.e. before any move (as
+    /// at any t earlier than every moved_at_ns). For a scene without moving primitives it equals
+    /// the timed overload at every t, bit for bit.
     /// @throws vantage::InvalidArgument if K is invalid or world_from_cam is not rigid.
     SynthRender RenderGroundTruth(const PinholeIntrinsics& K, const Pose& world_from_cam) const;
 
@@ -268,8 +294,15 @@ class SyntheticScene {
                                 const SensorModelOptions& options,
                                 std::uint64_t frame_seed) const;
 
-    /// Nearest hit of the ray origin_w + s * dir_w / |dir_w|, s > 0 (dir_w need not be unit).
-    /// A miss has distance +inf and object_id 0. Same intersection code as RenderGroundTruth.
+    /// Nearest hit of the ray origin_w + s * dir_w / |dir_w|, s > 0 (dir_w need not be unit),
+    /// with every primitive at WorldFromLocalAt(t). A miss has distance +inf and object_id 0.
+    /// Same intersection code as RenderGroundTruth.
+    /// @throws vantage::InvalidArgument if origin_w or dir_w is not finite or dir_w is zero.
+    SynthRayHit CastRay(const Eigen::Vector3d& origin_w,
+                        const Eigen::Vector3d& dir_w,
+                        Timestamp t) const;
+    /// CastRay in the scene at the start (every primitive at world_from_local, as the
+    /// two-argument RenderGroundTruth).
     /// @throws vantage::InvalidArgument if origin_w or dir_w is not finite or dir_w is zero.
     SynthRayHit CastRay(const Eigen::Vector3d& origin_w, const Eigen::Vector3d& dir_w) const;
     /// Euclidean distance to the nearest hit along dir_w (any length), m; +inf on a miss.
@@ -277,12 +310,14 @@ class SyntheticScene {
         return CastRay(origin_w, dir_w).distance_m;
     }
 
-    /// Tessellated ground truth (see SynthMesh).
+    /// Tessellated ground truth (see SynthMesh) of the final state: every primitive at
+    /// FinalWorldFromLocal(), i.e. after its move if it has one (the state a reconstruction of
+    /// the whole sequence should converge to).
     /// @throws vantage::InvalidArgument unless max_chord_error_m > 0.
     SynthMesh GroundTruthMesh(double max_chord_error_m = kDefaultMeshChordErrorM) const;
-    /// Writes GroundTruthMesh() as a binary little-endian PLY: float x, y, z and uchar red,
-    /// green, blue per vertex; faces as a uchar count and int indices. Written to a temporary
-    /// name and renamed.
+    /// Writes GroundTruthMesh() (the final state) as a binary little-endian PLY: float x, y, z and
+    /// uchar red, green, blue per vertex; faces as a uchar count and int indices. Written to a
+    /// temporary name and renamed.
     /// @throws vantage::InvalidArgument unless max_chord_error_m > 0.
     /// @throws vantage::IoError if the file cannot be written.
     void WriteGroundTruthMesh(const std::string& ply_path,
@@ -292,6 +327,15 @@ class SyntheticScene {
     std::uint64_t seed() const { return seed_; }
 
   private:
+    // Every primitive's pose at time t; nullopt = at the start (world_from_local).
+    std::vector<Pose> PosesAt(std::optional<Timestamp> t) const;
+    SynthRender Render(const PinholeIntrinsics& K,
+                       const Pose& world_from_cam,
+                       const std::vector<Pose>& world_from_local) const;
+    SynthRayHit Cast(const Eigen::Vector3d& origin_w,
+                     const Eigen::Vector3d& dir_w,
+                     const std::vector<Pose>& world_from_local) const;
+
     // Seed-dependent constants of the camera path.
     struct PathPhases {
         double orbit = 0, radius = 0, height = 0, roll = 0;
@@ -317,10 +361,29 @@ struct SynthOptions {
     double depth_delay_s = 0.02;  // depth frame k is captured at k / depth_hz + depth_delay_s
                                   // after the epoch, s, in [0, 1e3]
     SensorModelOptions sensor;    // applied to every depth frame (frame seed = depth index)
+    bool moved_object = false;    // true: one object of the room moves once, at the middle
+                                  // colour frame (see SynthSequenceScene)
 
     /// @throws vantage::InvalidArgument naming the first invalid field (sensor included).
     void Validate() const;
 };
+
+/// The object that moves when SynthOptions::moved_object is set: the sphere on the table. It
+/// slides across the table top, without rotating, by SynthMovedObjectOffsetW() = (-0.6, 0,
+/// -0.1) m (0.61 m), between the can and the table's z_min edge. The table is at the centre of
+/// the orbit, so for every seed both places stay in view of the whole camera path: after the
+/// move the table top (and the floor beyond it) behind the old place is visible free space.
+constexpr SynthDefaultObject kSynthMovedObject = SynthDefaultObject::kTableSphere;
+/// Displacement of kSynthMovedObject, world frame, m.
+inline Eigen::Vector3d SynthMovedObjectOffsetW() { return {-0.6, 0.0, -0.1}; }
+
+/// The scene WriteSyntheticSequence renders: SyntheticScene::CreateDefault(options.seed), and,
+/// when options.moved_object, every primitive of kSynthMovedObject gets
+/// world_from_local_after = its pose translated by SynthMovedObjectOffsetW() and moved_at_ns =
+/// the colour timestamp of frame num_color_frames / 2 (SynthColorTimestamps; rounded down), so
+/// that colour frames from that index on, and depth frames from that time on, see it moved.
+/// @throws vantage::InvalidArgument if options are invalid.
+SyntheticScene SynthSequenceScene(const SynthOptions& options);
 
 /// What WriteSyntheticSequence wrote.
 struct SynthSummary {
@@ -345,7 +408,8 @@ std::vector<Timestamp> SynthDepthTimestamps(const SynthOptions& options);
 /// integer value, so that the nanoseconds round-trip exactly.
 std::string FormatTimestampSeconds(Timestamp t);
 
-/// Renders SyntheticScene::CreateDefault(options.seed) and writes a TUM RGB-D folder:
+/// Renders SynthSequenceScene(options), each frame at its own timestamp (a moved object is
+/// where it is at that time), and writes a TUM RGB-D folder:
 ///   rgb/<t>.png + rgb.txt             BGR8 colour at every colour timestamp;
 ///   depth/<t>.png + depth.txt         16-bit depth, 5000 units/m, sensor model applied,
 ///                                     rendered at the depth timestamps (own camera pose);
@@ -354,8 +418,12 @@ std::string FormatTimestampSeconds(Timestamp t);
 ///   groundtruth.txt                   "t tx ty tz qx qy qz qw" (world_from_cam, qw >= 0) at the
 ///                                     sorted union of colour and depth timestamps;
 ///   camera.json                       Open3D PinholeCameraIntrinsic (column-major matrix);
-///   mesh_gt.ply                       SyntheticScene::WriteGroundTruthMesh, world frame;
-///   synth.json                        options echo and conventions.
+///   mesh_gt.ply                       SyntheticScene::WriteGroundTruthMesh, world frame, the
+///                                     final state (after the move, if any);
+///   synth.json                        options echo, conventions, and "moves": one entry per
+///                                     moving primitive (object name and id, primitive index,
+///                                     moved_at_ns and as "<t>", both world_from_local poses as
+///                                     translation [x, y, z] m and quaternion [x, y, z, w]).
 /// <t> is FormatTimestampSeconds(t). out_dir is created if needed; existing files of the same
 /// names are replaced (files of an earlier, longer run are not deleted; the lists are
 /// authoritative).

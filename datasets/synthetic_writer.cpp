@@ -3,6 +3,7 @@
 #include "datasets/synthetic.h"
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -10,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <system_error>
+#include <utility>
 
 #include "datasets/image_io.h"
 
@@ -66,18 +68,54 @@ std::string ListHeader(const std::string& what, const SynthOptions& o) {
            "'\n";
 }
 
-std::string PoseLine(Timestamp t, const Pose& world_from_cam) {
-    Eigen::Quaterniond q(world_from_cam.linear());
+// Translation and unit quaternion (x, y, z, w; w >= 0, the canonical sign) of a pose.
+std::array<double, 7> PoseTranslationQuaternion(const Pose& pose) {
+    Eigen::Quaterniond q(pose.linear());
     q.normalize();
-    if (q.w() < 0.0) q.coeffs() = -q.coeffs();  // canonical sign
-    const Eigen::Vector3d& p = world_from_cam.translation();
+    if (q.w() < 0.0) q.coeffs() = -q.coeffs();
+    const Eigen::Vector3d& p = pose.translation();
+    return {p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w()};
+}
+
+std::string PoseLine(Timestamp t, const Pose& world_from_cam) {
     std::string line = FormatTimestampSeconds(t);
-    for (double v : {p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w()}) {
+    for (double v : PoseTranslationQuaternion(world_from_cam)) {
         line += ' ';
         line += FormatFixed(v, 12);
     }
     line += '\n';
     return line;
+}
+
+// {"translation_m": [x, y, z], "quaternion_xyzw": [x, y, z, w]}.
+std::string PoseJson(const Pose& pose) {
+    const std::array<double, 7> v = PoseTranslationQuaternion(pose);
+    auto list = [&v](int begin, int end) {
+        std::string l = "[";
+        for (int i = begin; i < end; ++i) l += (i > begin ? ", " : "") + FormatFixed(v[i], 12);
+        return l + "]";
+    };
+    return "{\"translation_m\": " + list(0, 3) + ", \"quaternion_xyzw\": " + list(3, 7) + "}";
+}
+
+// The "moves" array of synth.json: one object per moving primitive, in primitive order.
+std::string MovesJson(const SynthSceneDescription& d, const std::string& indent) {
+    std::string j;
+    for (std::size_t i = 0; i < d.primitives.size(); ++i) {
+        const SynthPrimitive& p = d.primitives[i];
+        if (!p.moves()) continue;
+        const std::string in = indent + "    ";
+        j += (j.empty() ? "\n" : ",\n") + indent + "  {\n";
+        j += in + "\"object\": \"" + d.objects[p.object_id].name + "\",\n";
+        j += in + "\"object_id\": " + std::to_string(p.object_id) + ",\n";
+        j += in + "\"primitive_index\": " + std::to_string(i) + ",\n";
+        j += in + "\"moved_at_ns\": " + std::to_string(p.moved_at_ns) + ",\n";
+        j += in + "\"moved_at\": \"" + FormatTimestampSeconds(p.moved_at_ns) + "\",\n";
+        j += in + "\"world_from_local_before\": " + PoseJson(p.world_from_local) + ",\n";
+        j += in + "\"world_from_local_after\": " + PoseJson(*p.world_from_local_after) + "\n";
+        j += indent + "  }";
+    }
+    return j.empty() ? "[]" : "[" + j + "\n" + indent + "]";
 }
 
 std::string SensorJson(const SensorModelOptions& s, const std::string& indent) {
@@ -144,6 +182,22 @@ std::vector<Timestamp> SynthDepthTimestamps(const SynthOptions& options) {
     return ts;
 }
 
+SyntheticScene SynthSequenceScene(const SynthOptions& options) {
+    const std::vector<Timestamp> color = SynthColorTimestamps(options);  // validates
+    SynthSceneDescription d = SyntheticScene::DefaultDescription();
+    if (options.moved_object) {
+        const Timestamp moved_at_ns = color[color.size() / 2];
+        for (SynthPrimitive& p : d.primitives) {
+            if (p.object_id != static_cast<std::uint8_t>(kSynthMovedObject)) continue;
+            Pose after = p.world_from_local;
+            after.translation() += SynthMovedObjectOffsetW();
+            p.world_from_local_after = after;
+            p.moved_at_ns = moved_at_ns;
+        }
+    }
+    return SyntheticScene(std::move(d), options.seed);
+}
+
 std::string FormatTimestampSeconds(Timestamp t) {
     // Integer arithmetic only: seconds = t / 1e9, nanoseconds = t % 1e9, zero padded.
     const bool negative = t < 0;
@@ -201,7 +255,7 @@ void SyntheticScene::WriteGroundTruthMesh(const std::string& ply_path,
 
 SynthSummary WriteSyntheticSequence(const SynthOptions& options, const std::string& out_dir) {
     options.Validate();
-    const SyntheticScene scene = SyntheticScene::CreateDefault(options.seed);
+    const SyntheticScene scene = SynthSequenceScene(options);
     SynthSummary summary;
     summary.K = SyntheticScene::Intrinsics(options.width, options.height);
     summary.color_timestamps = SynthColorTimestamps(options);
@@ -219,7 +273,7 @@ SynthSummary WriteSyntheticSequence(const SynthOptions& options, const std::stri
                           "# timestamp filename\n";
     for (const Timestamp t : summary.color_timestamps) {
         const std::string name = FormatTimestampSeconds(t);
-        const SynthRender r = scene.RenderGroundTruth(K, scene.CameraAt(t));
+        const SynthRender r = scene.RenderGroundTruth(K, scene.CameraAt(t), t);
         WriteImage((root / "rgb" / (name + ".png")).string(), r.color);
         WriteDepthTiff((root / "depth_gt" / (name + ".tiff")).string(), r.depth_m);
         rgb_list += name + " rgb/" + name + ".png\n";
@@ -232,7 +286,7 @@ SynthSummary WriteSyntheticSequence(const SynthOptions& options, const std::stri
     for (std::size_t k = 0; k < summary.depth_timestamps.size(); ++k) {
         const Timestamp t = summary.depth_timestamps[k];
         const std::string name = FormatTimestampSeconds(t);
-        const SynthRender r = scene.RenderGroundTruth(K, scene.CameraAt(t));
+        const SynthRender r = scene.RenderGroundTruth(K, scene.CameraAt(t), t);
         const DepthImage measured = scene.ApplySensorModel(r, K, options.sensor, k);
         WriteDepthPng((root / "depth" / (name + ".png")).string(), measured, kTumDepthUnitsPerM);
         depth_list += name + " depth/" + name + ".png\n";
@@ -290,7 +344,9 @@ SynthSummary WriteSyntheticSequence(const SynthOptions& options, const std::stri
     j += "  \"world_frame\": \"metres, y up, floor at y = 0\",\n";
     j += "  \"camera_frame\": \"x right, y down, z forward (OpenCV); poses are world_from_cam\",\n";
     j += "  \"color_from_depth\": \"identity (registered, same intrinsics)\",\n";
-    j += "  \"sensor\": " + SensorJson(options.sensor, "  ") + "\n";
+    j += "  \"sensor\": " + SensorJson(options.sensor, "  ") + ",\n";
+    j += std::string("  \"moved_object\": ") + (options.moved_object ? "true" : "false") + ",\n";
+    j += "  \"moves\": " + MovesJson(scene.description(), "  ") + "\n";
     j += "}\n";
     WriteTextFileAtomic((root / "synth.json").string(), j);
     return summary;

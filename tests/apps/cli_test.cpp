@@ -72,6 +72,33 @@ TEST(Cli, SynthThenInfoOnTheBuiltInScene) {
     EXPECT_LT(j["pose_check"]["median_abs_dz_m"].get<double>(), 0.02);
 }
 
+TEST(Cli, SynthMovedObjectFlagRecordsTheMove) {
+    testing::TempDir dir;
+    const auto synth_json = [&](const std::string& flags) {
+        const std::string out = dir.file("scene" + std::to_string(flags.size()));
+        const CliRun run = Vantage("synth --out " + out + " --frames 6 --size 64x48" + flags);
+        EXPECT_EQ(run.code, 0) << run.out;
+        std::ifstream in(out + "/synth.json");
+        return nlohmann::json::parse(in);
+    };
+    const auto moved = synth_json(" --moved-object");
+    EXPECT_TRUE(moved["moved_object"].get<bool>());
+    ASSERT_EQ(moved["moves"].size(), 1u);
+    const auto& m = moved["moves"][0];
+    EXPECT_EQ(m["object"].get<std::string>(), "table_sphere");
+    // Colour frame 6 / 2 = 3 at 30 Hz: 100 ms after the epoch.
+    EXPECT_EQ(m["moved_at_ns"].get<Timestamp>(), kSynthEpochNs + 100'000'000);
+    const auto before = m["world_from_local_before"]["translation_m"].get<std::vector<double>>();
+    const auto after = m["world_from_local_after"]["translation_m"].get<std::vector<double>>();
+    ASSERT_EQ(before.size(), 3u);
+    ASSERT_EQ(after.size(), 3u);
+    const Eigen::Vector3d offset = SynthMovedObjectOffsetW();
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(after[k] - before[k], offset[k], 1e-12) << k;
+    const auto still = synth_json("");
+    EXPECT_FALSE(still["moved_object"].get<bool>());
+    EXPECT_TRUE(still["moves"].empty());
+}
+
 TEST(Cli, ReconstructWritesMeshVolumeAndSummary) {
     testing::TempDir dir;
     const std::string scene = dir.file("scene");

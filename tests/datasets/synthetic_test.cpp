@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -877,6 +878,129 @@ TEST(SynthRandom, UniformAndNormalMoments) {
 }
 
 // ------------------------------------------------------------------------------------------
+// Moving primitives.
+
+constexpr Timestamp kMoveT = kSynthEpochNs + 700'000'000LL;
+
+// Identity camera (world = camera frame): a wall at z = 3 m behind a sphere of radius 0.5 m at
+// (0, 0, 2) that jumps to (1, 0, 2) at kMoveT (both in view).
+SynthSceneDescription SphereJumpsInFrontOfWall() {
+    SynthSceneDescription d = EmptyDescription(3);
+    d.primitives.push_back(Rect({0, 0, 3}, Eigen::Matrix3d::Identity(), 100, 100, 1));
+    SynthPrimitive ball;
+    ball.shape = SynthShape::kSphere;
+    ball.size_m = Eigen::Vector3d(0.5, 0.5, 0.5);
+    ball.object_id = 2;
+    ball.world_from_local.translation() = Eigen::Vector3d(0, 0, 2);
+    ball.world_from_local_after = Pose(Eigen::Translation3d(1.0, 0, 2));
+    ball.moved_at_ns = kMoveT;
+    d.primitives.push_back(ball);
+    return d;
+}
+
+// Analytic z-depth of the ray t * d (camera-frame direction with d.z() = 1) on a sphere.
+double SphereDepth(const Eigen::Vector3d& d, const Eigen::Vector3d& centre, double r) {
+    const double a = d.squaredNorm(), b = d.dot(centre), c = centre.squaredNorm() - r * r;
+    return (b - std::sqrt(b * b - a * c)) / a;
+}
+
+TEST(SyntheticScene, MovedPrimitiveChangesDepthExactlyAtTheMoveTime) {
+    const SyntheticScene scene(SphereJumpsInFrontOfWall(), 5);
+    const PinholeIntrinsics K = SyntheticScene::Intrinsics(64, 48);
+    const Pose cam = Pose::Identity();
+    const int u = 33, v = 22;  // near the centre: on the old place only
+    const Eigen::Vector3d d = PixelRay(K, u, v);
+    const double on_ball = SphereDepth(d, {0, 0, 2}, 0.5);
+    ASSERT_GT(on_ball, 1.5);
+    ASSERT_LT(on_ball, 1.6);
+
+    for (const Timestamp t : {kSynthEpochNs, kMoveT - 1}) {
+        const SynthRender r = scene.RenderGroundTruth(K, cam, t);
+        EXPECT_NEAR(r.depth_m(v, u), on_ball, 1e-6) << t;
+        EXPECT_EQ(r.object_id(v, u), 2);
+        const SynthRayHit hit = scene.CastRay(Eigen::Vector3d::Zero(), d, t);
+        EXPECT_EQ(hit.object_id, 2);
+        EXPECT_NEAR(hit.distance_m, on_ball * d.norm(), 1e-12);
+    }
+    for (const Timestamp t : {kMoveT, kMoveT + 1, std::numeric_limits<Timestamp>::max()}) {
+        const SynthRender r = scene.RenderGroundTruth(K, cam, t);
+        EXPECT_EQ(r.depth_m(v, u), 3.f) << t;  // the wall behind, exactly
+        EXPECT_EQ(r.object_id(v, u), 1);
+        const SynthRayHit hit = scene.CastRay(Eigen::Vector3d::Zero(), d, t);
+        EXPECT_EQ(hit.object_id, 1);
+        EXPECT_NEAR(hit.distance_m, 3.0 * d.norm(), 1e-12);
+        // The normal on the ball after the move is the moved sphere's (about its new centre).
+        const int u_new = static_cast<int>(std::lround(K.fx * 1.0 / 2.0 + K.cx));
+        const Eigen::Vector3d d_new = PixelRay(K, u_new, v);
+        const SynthRayHit moved = scene.CastRay(Eigen::Vector3d::Zero(), d_new, t);
+        ASSERT_EQ(moved.object_id, 2);
+        const double z_new = SphereDepth(d_new, {1.0, 0, 2}, 0.5);
+        EXPECT_NEAR(moved.distance_m, z_new * d_new.norm(), 1e-12);
+        const Eigen::Vector3d n_ref = (z_new * d_new - Eigen::Vector3d(1.0, 0, 2)) / 0.5;
+        EXPECT_LT((moved.normal_w - n_ref).norm(), 1e-9);
+        EXPECT_NEAR(r.depth_m(v, u_new), z_new, 1e-6);
+    }
+    // The start overloads are the scene before the move.
+    EXPECT_TRUE(SameMat(scene.RenderGroundTruth(K, cam).depth_m,
+                        scene.RenderGroundTruth(K, cam, kMoveT - 1).depth_m));
+    EXPECT_EQ(scene.CastRay(Eigen::Vector3d::Zero(), d).object_id, 2);
+    // Whole images: before the move the ball covers the old place, after it the new one.
+    const SynthRender before = scene.RenderGroundTruth(K, cam, kMoveT - 1);
+    const SynthRender after = scene.RenderGroundTruth(K, cam, kMoveT);
+    int changed = 0;
+    for (int y = 0; y < K.height; ++y) {
+        for (int x = 0; x < K.width; ++x) {
+            if (before.object_id(y, x) == after.object_id(y, x)) {
+                // The wall stays; where both balls cover the pixel the depths differ.
+                if (before.object_id(y, x) == 1) {
+                    EXPECT_EQ(after.depth_m(y, x), 3.f);
+                }
+                continue;
+            }
+            ++changed;
+            // Every changed pixel goes from ball to wall or from wall to ball.
+            const float wall =
+                before.object_id(y, x) == 1 ? before.depth_m(y, x) : after.depth_m(y, x);
+            EXPECT_EQ(wall, 3.f);
+        }
+    }
+    EXPECT_GT(changed, 100);
+}
+
+TEST(SyntheticScene, StaticSceneRendersIdenticallyThroughBothOverloads) {
+    const SyntheticScene scene = SyntheticScene::CreateDefault(4);
+    const PinholeIntrinsics K = SyntheticScene::Intrinsics(80, 60);
+    const Timestamp times[] = {kSynthEpochNs, kSynthEpochNs + 1'500'000'000LL,
+                               std::numeric_limits<Timestamp>::min(),
+                               std::numeric_limits<Timestamp>::max()};
+    for (const Timestamp t : times) {
+        const Pose pose = scene.CameraAt(std::clamp(t, kSynthEpochNs, times[1]));
+        const SynthRender a = scene.RenderGroundTruth(K, pose);
+        const SynthRender b = scene.RenderGroundTruth(K, pose, t);
+        EXPECT_TRUE(SameMat(a.depth_m, b.depth_m)) << t;
+        EXPECT_TRUE(SameMat(a.color, b.color)) << t;
+        EXPECT_TRUE(SameMat(a.object_id, b.object_id)) << t;
+        EXPECT_TRUE(SameMat(a.normal_in_cam, b.normal_in_cam)) << t;
+        const Eigen::Vector3d dir = pose.linear() * PixelRay(K, 17, 41);
+        const SynthRayHit h0 = scene.CastRay(pose.translation(), dir);
+        const SynthRayHit h1 = scene.CastRay(pose.translation(), dir, t);
+        EXPECT_EQ(h0.distance_m, h1.distance_m);
+        EXPECT_EQ(h0.primitive_index, h1.primitive_index);
+        EXPECT_EQ(h0.normal_w, h1.normal_w);
+    }
+}
+
+TEST(SyntheticScene, GroundTruthMeshIsTheFinalState) {
+    const SyntheticScene scene(SphereJumpsInFrontOfWall(), 5);
+    const SynthMesh mesh = scene.GroundTruthMesh(1e-3);
+    // Wall: 4 vertices; then the ball, every vertex on the sphere about its final centre.
+    ASSERT_GT(mesh.vertices_w.size(), 4u);
+    for (std::size_t i = 4; i < mesh.vertices_w.size(); ++i) {
+        EXPECT_NEAR((mesh.vertices_w[i] - Eigen::Vector3d(1.0, 0, 2)).norm(), 0.5, 1e-9) << i;
+    }
+}
+
+// ------------------------------------------------------------------------------------------
 // Writer.
 
 SynthOptions SmallOptions() {
@@ -1036,6 +1160,129 @@ TEST(WriteSyntheticSequence, DepthPngDecodesToGroundTruthWithinQuantization) {
     }
 }
 
+TEST(WriteSyntheticSequence, MovedObjectFramesFollowTheMoveRule) {
+    testing::TempDir dir;
+    SynthOptions o = SmallOptions();
+    o.moved_object = true;
+    o.sensor.enabled = false;  // depth PNGs = GT depth within the PNG quantization
+    const std::string root = dir.file("seq");
+    const SynthSummary sum = WriteSyntheticSequence(o, root);
+    ASSERT_EQ(sum.num_color_frames, 12);
+    const Timestamp moved_at = sum.color_timestamps[6];  // the middle colour frame
+
+    // The scene: the floor sphere, and only it, moves by the documented offset at moved_at.
+    const SyntheticScene scene = SynthSequenceScene(o);
+    const SyntheticScene still = SyntheticScene::CreateDefault(o.seed);
+    const auto& prims = scene.description().primitives;
+    ASSERT_EQ(prims.size(), still.description().primitives.size());
+    int moving = 0;
+    for (std::size_t i = 0; i < prims.size(); ++i) {
+        if (prims[i].object_id != Id(kSynthMovedObject)) {
+            EXPECT_FALSE(prims[i].moves()) << i;
+            continue;
+        }
+        ++moving;
+        ASSERT_TRUE(prims[i].moves());
+        EXPECT_EQ(prims[i].moved_at_ns, moved_at);
+        EXPECT_TRUE(prims[i].world_from_local.isApprox(
+            still.description().primitives[i].world_from_local, 0.0));
+        const Eigen::Vector3d shift = prims[i].world_from_local_after->translation() -
+                                      prims[i].world_from_local.translation();
+        EXPECT_LT((shift - SynthMovedObjectOffsetW()).norm(), 1e-15);
+        EXPECT_GT(shift.norm(), 0.6);
+        EXPECT_LT(shift.norm(), 1.0);
+        EXPECT_TRUE(prims[i].world_from_local_after->linear().isApprox(
+            prims[i].world_from_local.linear(), 0.0));
+    }
+    EXPECT_EQ(moving, 1);
+
+    // Colour and GT depth of each colour frame: the scene at the frame's own time. Before the
+    // move that is the still room; from it on, the old place shows what lies behind the ball.
+    DepthEncoding tiff;
+    tiff.kind = DepthEncoding::Kind::kFloatMeters;
+    for (std::size_t i = 0; i < sum.color_timestamps.size(); ++i) {
+        const Timestamp t = sum.color_timestamps[i];
+        const std::string name = FormatTimestampSeconds(t);
+        const DepthImage gt = ReadDepthImage(root + "/depth_gt/" + name + ".tiff", tiff);
+        const ColorImage rgb = ReadColorImage(root + "/rgb/" + name + ".png");
+        const SynthRender now = scene.RenderGroundTruth(sum.K, scene.CameraAt(t), t);
+        const SynthRender start = still.RenderGroundTruth(sum.K, scene.CameraAt(t));
+        EXPECT_TRUE(SameMat(gt, now.depth_m)) << i;
+        EXPECT_TRUE(SameMat(rgb, now.color)) << i;
+        if (t < moved_at) {
+            EXPECT_TRUE(SameMat(gt, start.depth_m)) << i;
+            EXPECT_TRUE(SameMat(rgb, start.color)) << i;
+            continue;
+        }
+        int revealed = 0, far_behind = 0;
+        for (int v = 0; v < gt.rows; ++v) {
+            for (int u = 0; u < gt.cols; ++u) {
+                if (start.object_id(v, u) != Id(kSynthMovedObject) ||
+                    now.object_id(v, u) == Id(kSynthMovedObject)) {
+                    continue;
+                }
+                // The old place: the background behind the ball, farther than the ball was
+                // (by little only next to where the ball touched the table).
+                ++revealed;
+                EXPECT_GT(gt(v, u), start.depth_m(v, u)) << i << " " << u << "," << v;
+                far_behind += gt(v, u) > start.depth_m(v, u) + 0.05f;
+                const Eigen::Vector3d dir = scene.CameraAt(t).linear() * PixelRay(sum.K, u, v);
+                const SynthRayHit hit = scene.CastRay(scene.CameraAt(t).translation(), dir, t);
+                EXPECT_NEAR(gt(v, u), hit.distance_m / dir.norm(), 1e-5);
+            }
+        }
+        EXPECT_GT(revealed, 20) << i;  // the old place stays in view after the move
+        EXPECT_GT(far_behind, revealed / 2) << i;
+    }
+
+    // Depth frames, at their own timestamps (the one at 0.22 s is the first after 0.2 s).
+    DepthEncoding tum;
+    tum.units_per_m = 5000.0;
+    int before = 0, after = 0;
+    for (const Timestamp t : sum.depth_timestamps) {
+        const DepthImage d =
+            ReadDepthImage(root + "/depth/" + FormatTimestampSeconds(t) + ".png", tum);
+        const SynthRender now = scene.RenderGroundTruth(sum.K, scene.CameraAt(t), t);
+        const SynthRender start = still.RenderGroundTruth(sum.K, scene.CameraAt(t));
+        EXPECT_LE(cv::norm(d, now.depth_m, cv::NORM_INF), 0.5 / 5000.0 + 1e-6);
+        const double vs_start = cv::norm(d, start.depth_m, cv::NORM_INF);
+        if (t < moved_at) {
+            ++before;
+            EXPECT_LE(vs_start, 0.5 / 5000.0 + 1e-6);
+        } else {
+            ++after;
+            EXPECT_GT(vs_start, 0.1);  // the ghost-free view differs by far more than PNG steps
+        }
+    }
+    EXPECT_EQ(before, 2);
+    EXPECT_EQ(after, 2);
+
+    // synth.json records the move.
+    std::ifstream sj(root + "/synth.json");
+    const std::string synth((std::istreambuf_iterator<char>(sj)), std::istreambuf_iterator<char>());
+    EXPECT_NE(synth.find("\"moved_object\": true,\n"), std::string::npos) << synth;
+    EXPECT_NE(synth.find("\"object\": \"table_sphere\""), std::string::npos) << synth;
+    EXPECT_NE(synth.find("\"moved_at_ns\": " + std::to_string(moved_at) + ","), std::string::npos);
+    EXPECT_NE(synth.find("\"moved_at\": \"" + FormatTimestampSeconds(moved_at) + "\""),
+              std::string::npos);
+    EXPECT_NE(synth.find("\"world_from_local_before\": {\"translation_m\": [0.250000000000, "
+                         "0.900000000000, -0.100000000000], \"quaternion_xyzw\": ["),
+              std::string::npos)
+        << synth;
+    EXPECT_NE(synth.find("\"world_from_local_after\": {\"translation_m\": [-0.350000000000, "
+                         "0.900000000000, -0.200000000000]"),
+              std::string::npos)
+        << synth;
+
+    // Without the option nothing moves and synth.json says so.
+    SynthOptions plain = SmallOptions();
+    plain.num_color_frames = 2;
+    WriteSyntheticSequence(plain, dir.file("plain"));
+    std::ifstream pj(dir.file("plain/synth.json"));
+    const std::string pjs((std::istreambuf_iterator<char>(pj)), std::istreambuf_iterator<char>());
+    EXPECT_NE(pjs.find("\"moved_object\": false,\n  \"moves\": []\n}"), std::string::npos) << pjs;
+}
+
 TEST(WriteSyntheticSequence, TimestampsHelpers) {
     EXPECT_EQ(FormatTimestampSeconds(kSynthEpochNs + 5), "1000000000.000000005");
     EXPECT_EQ(FormatTimestampSeconds(1'500'000'000), "1.500000000");
@@ -1119,6 +1366,36 @@ TEST(SynthOptions, SceneAndCallArgumentsAreChecked) {
     bad([](SynthSceneDescription& b) { b.ambient = 1.5; });
     bad([](SynthSceneDescription& b) { b.path.orbit_radius_m = 0.1; });  // can pass above target
     bad([](SynthSceneDescription& b) { b.path.shake_rotation_rad = -1; });
+
+    // Move fields: each bad one names itself and the primitive.
+    auto bad_move = [&](const char* field, auto mutate) {
+        SynthSceneDescription b = d;
+        mutate(b.primitives[11]);
+        try {
+            b.Validate();
+            ADD_FAILURE() << field << " accepted";
+        } catch (const InvalidArgument& e) {
+            const std::string what = e.what();
+            EXPECT_NE(what.find(field), std::string::npos) << what;
+            EXPECT_NE(what.find("primitives[11]"), std::string::npos) << what;
+        }
+        EXPECT_THROW(SyntheticScene(b, 1), InvalidArgument);
+    };
+    bad_move("moved_at_ns", [](SynthPrimitive& p) { p.moved_at_ns = 5; });  // no second pose
+    bad_move("world_from_local_after", [](SynthPrimitive& p) {
+        Pose scaled = p.world_from_local;
+        scaled.linear() *= 1.1;  // not rigid
+        p.world_from_local_after = scaled;
+    });
+    bad_move("world_from_local_after", [](SynthPrimitive& p) {
+        Pose nan = p.world_from_local;
+        nan.translation().x() = NAN;
+        p.world_from_local_after = nan;
+    });
+    SynthSceneDescription good_move = d;
+    good_move.primitives[11].world_from_local_after = Pose::Identity();
+    good_move.primitives[11].moved_at_ns = -3;  // any time, before the epoch too
+    EXPECT_NO_THROW(good_move.Validate());
 
     const SyntheticScene scene(d, 1);
     PinholeIntrinsics K = SyntheticScene::Intrinsics(32, 24);

@@ -146,6 +146,101 @@ TEST_F(ProtocolsOnTheBuiltInScene, OutputSizeCropsAndScalesTheColourCamera) {
     EXPECT_THROW(DepthProtocolRunner(seq, o), InvalidArgument);
 }
 
+// The built-in scene with its moved object: the table sphere jumps at the middle colour frame.
+class ProtocolsOnTheMovedObjectScene : public ::testing::Test {
+   public:
+    static SynthOptions Options() {
+        SynthOptions o;
+        o.width = 160;
+        o.height = 120;
+        o.num_color_frames = 60;  // 20 depth frames: 10 before the move, 10 after
+        o.moved_object = true;
+        return o;
+    }
+
+   protected:
+    static void SetUpTestSuite() {
+        dir_ = new testing::TempDir();
+        WriteSyntheticSequence(Options(), dir_->path().string());
+    }
+    static void TearDownTestSuite() { delete dir_; }
+    static testing::TempDir* dir_;
+};
+testing::TempDir* ProtocolsOnTheMovedObjectScene::dir_ = nullptr;
+
+// Depth at the old place of the moved object, over the output frames of the last third of the
+// sequence (all after the move).
+struct OldPlaceStats {
+    int frames = 0;
+    long pixels = 0;  // old-place pixels (ball before the move, something else now)
+    long valid = 0;   // of those, with a protocol depth
+    long wrong = 0;   // of those valid, |depth - gt| > 5 cm
+    double wrong_fraction() const { return valid > 0 ? double(wrong) / valid : 1.0; }
+    double valid_fraction() const { return pixels > 0 ? double(valid) / pixels : 0.0; }
+};
+
+OldPlaceStats RunAtOldPlace(const Sequence& seq, DepthProtocol p, float max_weight = 0.f) {
+    const SynthOptions so = ProtocolsOnTheMovedObjectScene::Options();
+    const SyntheticScene scene = SynthSequenceScene(so);
+    const SyntheticScene still = SyntheticScene::CreateDefault(so.seed);
+    const Timestamp late = SynthColorTimestamps(so)[2 * so.num_color_frames / 3];
+    const auto ball = static_cast<std::uint8_t>(kSynthMovedObject);
+    DepthProtocolOptions o;
+    o.protocol = p;
+    o.fusion.voxel_size_m = 0.02;
+    o.fusion.max_weight = max_weight;
+    DepthProtocolRunner runner(seq, o);
+    OldPlaceStats s;
+    for (std::size_t i = 0; i < seq.depth.size(); ++i) {
+        const auto f = runner.Step(i);
+        if (!f || f->color_t < late) continue;
+        ++s.frames;
+        const DepthImage gt = seq.ReadGtDepth(f->color_index);
+        const SynthRender now =
+            scene.RenderGroundTruth(runner.output_K(), f->world_from_color, f->color_t);
+        const SynthRender before = still.RenderGroundTruth(runner.output_K(), f->world_from_color);
+        EXPECT_LT(cv::norm(now.depth_m, gt, cv::NORM_INF), 1e-5);  // the GT is the moved scene
+        for (int v = 0; v < gt.rows; ++v) {
+            for (int u = 0; u < gt.cols; ++u) {
+                if (before.object_id(v, u) != ball || now.object_id(v, u) == ball) continue;
+                ++s.pixels;
+                if (!(f->depth(v, u) > 0.f)) continue;
+                ++s.valid;
+                s.wrong += std::abs(f->depth(v, u) - gt(v, u)) > 0.05f;
+            }
+        }
+    }
+    return s;
+}
+
+TEST_F(ProtocolsOnTheMovedObjectScene, CarvingRemovesTheGhostThatIntegrationKeeps) {
+    const Sequence seq = OpenSequence(dir_->path().string(), {});
+    // The current frame alone is right where it has depth: the old-place mask and GT agree.
+    const OldPlaceStats single = RunAtOldPlace(seq, DepthProtocol::kSingle);
+    ASSERT_GE(single.frames, 6);
+    ASSERT_GT(single.pixels, 3000);  // the old place stays in view (about 2-5 % of each image)
+    EXPECT_LT(single.wrong_fraction(), 0.02);  // measured 0.004
+
+    // Plain integration never updates voxels in front of the band: the ghost of the ball stays
+    // in front of the table top behind it, whatever the weight cap.
+    const OldPlaceStats integrated = RunAtOldPlace(seq, DepthProtocol::kIntegrated);
+    EXPECT_GT(integrated.valid_fraction(), 0.9);  // measured 0.951
+    EXPECT_GT(integrated.wrong_fraction(), 0.8);  // measured 0.866
+    const OldPlaceStats integrated_capped = RunAtOldPlace(seq, DepthProtocol::kIntegrated, 3.f);
+    EXPECT_GT(integrated_capped.wrong_fraction(), 0.8);  // measured 0.867
+
+    // Carving averages free space into the ghost. Uncapped, the 10 observations of the ball
+    // before the move weigh as much as the at most 10 free-space ones after it, so by the end
+    // of the sequence the ghost has only partly gone (measured 0.670 vs 0.866).
+    const OldPlaceStats carved = RunAtOldPlace(seq, DepthProtocol::kCarved);
+    EXPECT_LT(carved.wrong_fraction(), integrated.wrong_fraction() - 0.1);
+    // With a weight cap (the option for scenes that change) a few frames clear it; what stays
+    // is where the sensor never measured the background (grazing table top, edge dropouts).
+    const OldPlaceStats carved_capped = RunAtOldPlace(seq, DepthProtocol::kCarved, 3.f);
+    EXPECT_LT(carved_capped.wrong_fraction(), 0.4);   // measured 0.264
+    EXPECT_GT(carved_capped.valid_fraction(), 0.85);  // measured 0.916: not carved into holes
+}
+
 TEST(DepthProtocol, NamesRoundTripAndUnknownNamesThrow) {
     for (const auto p :
          {DepthProtocol::kSingle, DepthProtocol::kIntegrated, DepthProtocol::kCarved}) {
