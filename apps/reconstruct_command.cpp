@@ -134,9 +134,19 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
 
     const auto tm = std::chrono::steady_clock::now();
     const TriangleMesh mesh = ExtractMesh(volume);
-    const double mesh_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tm).count();
-    WritePly(mesh_path, mesh);
-    volume.Save(vdb_path);
+    const double mesh_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - tm).count();
+    // The three outputs are staged and renamed together: a run killed while writing them
+    // leaves the earlier run's set whole, never a new mesh beside an old summary.
+    StagedFiles outputs;
+    outputs.Stage(mesh_path, [&mesh](const std::string& tmp) {
+        WritePly(tmp, mesh);
+        return true;
+    });
+    outputs.Stage(vdb_path, [&volume](const std::string& tmp) {
+        volume.Save(tmp);
+        return true;
+    });
 
     // Warm-up frames (allocation of the first leaves, page faults) are dropped from the stats.
     const std::size_t warmup = integrate_ms.size() > 10 ? 3 : 0;
@@ -172,7 +182,12 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     j["outputs"] = {{"mesh", mesh_path}, {"tsdf", vdb_path}};
     j["leaves_refused_by_memory_cap"] = leaves_refused;
     j["stopped_early"] = stopped.empty() ? nlohmann::json() : nlohmann::json(stopped);
-    WriteTextFileAtomic(summary_path, j.dump(2) + "\n");
+    const std::string summary = j.dump(2) + "\n";
+    outputs.Stage(summary_path, [&summary](const std::string& tmp) {
+        WriteFileAtomic(tmp, summary);
+        return true;
+    });
+    outputs.Commit();
     if (!stopped.empty()) {
         throw ResourceLimit("reconstruct stopped at " + stopped + "; the " + std::to_string(fused) +
                             " frames fused before it are in " + mesh_path + ", " + vdb_path +

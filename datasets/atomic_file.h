@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "datasets/error.h"
 
@@ -49,6 +50,43 @@ inline void RemoveQuietly(const std::string& path) {
 
 }  // namespace internal
 
+namespace internal {
+
+/// Runs write(tmp) on a fresh temporary sibling of path and syncs it; returns the temporary.
+/// @throws as WriteFileAtomicWith, the temporary removed.
+template <typename WriteFn>
+std::string WriteTemporary(const std::string& path, WriteFn&& write) {
+    const std::string tmp = TempSiblingPath(path);
+    bool ok = false;
+    try {
+        ok = std::forward<WriteFn>(write)(tmp);
+    } catch (const Error&) {
+        RemoveQuietly(tmp);
+        throw;
+    } catch (const std::exception& e) {
+        RemoveQuietly(tmp);
+        throw IoError(path, std::string("cannot write the file: ") + e.what());
+    }
+    if (!ok || !SyncFile(tmp)) {
+        RemoveQuietly(tmp);
+        throw IoError(path, "cannot write the file (folder missing or not writable, or disk full)");
+    }
+    return tmp;
+}
+
+/// Renames the finished temporary over path. @throws IoError naming path (tmp removed).
+inline void RenameIntoPlace(const std::string& tmp, const std::string& path) {
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) {
+        RemoveQuietly(tmp);
+        throw IoError(path, "cannot rename the finished temporary file into place: " +
+                                ec.message());
+    }
+}
+
+}  // namespace internal
+
 /// Produces path atomically: write(tmp) must create the complete file at tmp and return true
 /// (false, or an exception, means it failed). The temporary is then synced and renamed over path.
 /// @throws vantage::IoError naming path if write fails or the rename does; a vantage::Error
@@ -56,29 +94,43 @@ inline void RemoveQuietly(const std::string& path) {
 ///         the old file at path is unchanged.
 template <typename WriteFn>
 void WriteFileAtomicWith(const std::string& path, WriteFn&& write) {
-    const std::string tmp = TempSiblingPath(path);
-    bool ok = false;
-    try {
-        ok = std::forward<WriteFn>(write)(tmp);
-    } catch (const Error&) {
-        internal::RemoveQuietly(tmp);
-        throw;
-    } catch (const std::exception& e) {
-        internal::RemoveQuietly(tmp);
-        throw IoError(path, std::string("cannot write the file: ") + e.what());
-    }
-    if (!ok || !internal::SyncFile(tmp)) {
-        internal::RemoveQuietly(tmp);
-        throw IoError(path, "cannot write the file (folder missing or not writable, or disk full)");
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) {
-        internal::RemoveQuietly(tmp);
-        throw IoError(path, "cannot rename the finished temporary file into place: " +
-                                ec.message());
-    }
+    internal::RenameIntoPlace(internal::WriteTemporary(path, std::forward<WriteFn>(write)), path);
 }
+
+/// Files that belong together (a mesh and the summary that describes it): Stage writes and syncs
+/// each to its temporary, Commit renames them all into place back to back. A process killed
+/// while they are written leaves the earlier set whole; only the microseconds between the
+/// renames could mix old and new files. Temporaries not committed are removed by the
+/// destructor, so a failed Stage leaves every old file unchanged.
+class StagedFiles {
+   public:
+    StagedFiles() = default;
+    StagedFiles(const StagedFiles&) = delete;
+    StagedFiles& operator=(const StagedFiles&) = delete;
+    ~StagedFiles() {
+        for (const auto& [tmp, path] : staged_) internal::RemoveQuietly(tmp);
+    }
+
+    /// Writes path's new content to a temporary (as WriteFileAtomicWith, without the rename).
+    /// @throws as WriteFileAtomicWith.
+    template <typename WriteFn>
+    void Stage(const std::string& path, WriteFn&& write) {
+        staged_.emplace_back(internal::WriteTemporary(path, std::forward<WriteFn>(write)), path);
+    }
+
+    /// Renames every staged file into place, in the order staged.
+    /// @throws vantage::IoError on a failed rename (files staged after it stay old).
+    void Commit() {
+        while (!staged_.empty()) {
+            const auto [tmp, path] = staged_.front();
+            staged_.erase(staged_.begin());
+            internal::RenameIntoPlace(tmp, path);
+        }
+    }
+
+   private:
+    std::vector<std::pair<std::string, std::string>> staged_;  // (temporary, final path)
+};
 
 /// Writes bytes (text or binary) to path atomically.
 /// @throws vantage::IoError as WriteFileAtomicWith.

@@ -49,6 +49,56 @@ TEST(AtomicFile, TemporaryIsAHiddenSiblingKeepingTheExtension) {
     EXPECT_NE(TempSiblingPath("/x/a.png"), TempSiblingPath("/x/a.png"));  // unique per call
 }
 
+TEST(StagedFiles, NothingChangesUntilCommitThenAllDo) {
+    TempDir tmp;
+    const std::string mesh = tmp.file("mesh.ply"), summary = tmp.file("summary.json");
+    WriteTextFileAtomic(mesh, "old mesh");
+    WriteTextFileAtomic(summary, "old summary");
+    StagedFiles out;
+    out.Stage(mesh, [](const std::string& t) {
+        return static_cast<bool>(std::ofstream(t) << "new mesh");
+    });
+    out.Stage(summary, [](const std::string& t) {
+        return static_cast<bool>(std::ofstream(t) << "new summary");
+    });
+    // Staged: the old set is still what is there (plus two hidden temporaries).
+    EXPECT_EQ(Slurp(mesh), "old mesh");
+    EXPECT_EQ(Slurp(summary), "old summary");
+    EXPECT_EQ(Entries(tmp.path()), 4u);
+    out.Commit();
+    EXPECT_EQ(Slurp(mesh), "new mesh");
+    EXPECT_EQ(Slurp(summary), "new summary");
+    EXPECT_EQ(Entries(tmp.path()), 2u);
+}
+
+TEST(StagedFiles, AFailedStageOrNoCommitKeepsTheOldSetAndLeavesNoTemporary) {
+    TempDir tmp;
+    const std::string mesh = tmp.file("mesh.ply"), summary = tmp.file("summary.json");
+    WriteTextFileAtomic(mesh, "old mesh");
+    WriteTextFileAtomic(summary, "old summary");
+    {
+        StagedFiles out;
+        out.Stage(mesh, [](const std::string& t) {
+            return static_cast<bool>(std::ofstream(t) << "new mesh");
+        });
+        EXPECT_THROW(out.Stage(summary,
+                               [](const std::string& t) -> bool {
+                                   std::ofstream(t) << "new, but cut";
+                                   throw std::runtime_error("encoder failed");
+                               }),
+                     IoError);
+    }  // not committed: the staged mesh goes too
+    {
+        StagedFiles out;
+        out.Stage(mesh, [](const std::string& t) {
+            return static_cast<bool>(std::ofstream(t) << "new mesh");
+        });
+    }
+    EXPECT_EQ(Slurp(mesh), "old mesh");
+    EXPECT_EQ(Slurp(summary), "old summary");
+    EXPECT_EQ(Entries(tmp.path()), 2u);
+}
+
 TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndRemovesItsTemporary) {
     TempDir tmp;
     const std::string path = tmp.file("summary.json");
