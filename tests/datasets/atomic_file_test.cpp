@@ -49,18 +49,19 @@ TEST(AtomicFile, TemporaryIsAHiddenSiblingKeepingTheExtension) {
     EXPECT_NE(TempSiblingPath("/x/a.png"), TempSiblingPath("/x/a.png"));  // unique per call
 }
 
+/// A writer of `text` for StagedFiles::Stage.
+auto Writes(const char* text) {
+    return [text](const std::string& t) { return static_cast<bool>(std::ofstream(t) << text); };
+}
+
 TEST(StagedFiles, NothingChangesUntilCommitThenAllDo) {
     TempDir tmp;
     const std::string mesh = tmp.file("mesh.ply"), summary = tmp.file("summary.json");
     WriteTextFileAtomic(mesh, "old mesh");
     WriteTextFileAtomic(summary, "old summary");
     StagedFiles out;
-    out.Stage(mesh, [](const std::string& t) {
-        return static_cast<bool>(std::ofstream(t) << "new mesh");
-    });
-    out.Stage(summary, [](const std::string& t) {
-        return static_cast<bool>(std::ofstream(t) << "new summary");
-    });
+    out.Stage(mesh, Writes("new mesh"));
+    out.Stage(summary, Writes("new summary"));
     // Staged: the old set is still what is there (plus two hidden temporaries).
     EXPECT_EQ(Slurp(mesh), "old mesh");
     EXPECT_EQ(Slurp(summary), "old summary");
@@ -78,9 +79,7 @@ TEST(StagedFiles, AFailedStageOrNoCommitKeepsTheOldSetAndLeavesNoTemporary) {
     WriteTextFileAtomic(summary, "old summary");
     {
         StagedFiles out;
-        out.Stage(mesh, [](const std::string& t) {
-            return static_cast<bool>(std::ofstream(t) << "new mesh");
-        });
+        out.Stage(mesh, Writes("new mesh"));
         EXPECT_THROW(out.Stage(summary,
                                [](const std::string& t) -> bool {
                                    std::ofstream(t) << "new, but cut";
@@ -90,9 +89,7 @@ TEST(StagedFiles, AFailedStageOrNoCommitKeepsTheOldSetAndLeavesNoTemporary) {
     }  // not committed: the staged mesh goes too
     {
         StagedFiles out;
-        out.Stage(mesh, [](const std::string& t) {
-            return static_cast<bool>(std::ofstream(t) << "new mesh");
-        });
+        out.Stage(mesh, Writes("new mesh"));
     }
     EXPECT_EQ(Slurp(mesh), "old mesh");
     EXPECT_EQ(Slurp(summary), "old summary");
