@@ -70,12 +70,18 @@ struct ReportArgs {
 /// @throws vantage::InvalidArgument if run_dir is not a folder; vantage::IoError on write.
 nlohmann::json RunReport(const ReportArgs& args);
 
-/// `vantage demo --out DIR`: the whole pipeline on the built-in scene.
+/// `vantage demo --out DIR [--dataset PATH]`: the whole pipeline on the built-in scene, or on
+/// an existing dataset.
 struct DemoArgs {
     std::string out_dir;
-    SynthOptions scene;            // the built-in scene (frames, size, seed)
-    int view_width = 320;          // the virtual views' size (the thesis's 320x180)
+    SynthOptions scene;    // the built-in scene (frames, size, seed); unused with a dataset
+    std::string dataset;   // an existing dataset instead of the built-in scene ("" = none)
+    ReaderOptions reader;  // how the dataset is read
+    int max_frames = 0;    // with a dataset: the first N frames in every stage, 0 = all, >= 0
+    int view_width = 320;  // the virtual views' size (the thesis's 320x180)
     int view_height = 180;
+    int depth_width = 0;   // the depth protocols' output size, px; 0 x 0 = the colour
+    int depth_height = 0;  // camera's own (the built-in scene's --scene-size)
     std::vector<double> eyes_m = {0.15, 0.20};  // eye distances in front of the screen centre
     bool overwrite = false;
     bool quiet = false;            // no progress lines
@@ -84,8 +90,12 @@ struct DemoArgs {
 /// Synthesizes the scene, describes it, fuses and meshes it, scores the mesh, writes depth maps
 /// under the three protocols, renders the views for every eye distance, scores each view against
 /// the exact eye view of the scene (and the camera image shown unchanged as the baseline),
-/// writes the report and DIR/demo.json (stage timings and headline numbers), and returns it.
-/// @throws vantage::InvalidArgument on invalid arguments; vantage::IoError as the stages do.
+/// renders the held-out views (frame i into frame i-2) for each protocol, writes the report and
+/// DIR/demo.json (stage timings and headline numbers), and returns it. With a dataset the
+/// synthesis is left out and so are the stages that need the built-in scene's ground truth (the
+/// mesh score and the views' scores); demo.json names them under "skipped_stages".
+/// @throws vantage::InvalidArgument on invalid arguments (a dataset path that is not a folder
+///         among them), before anything is written; vantage::IoError as the stages do.
 nlohmann::json RunDemo(const DemoArgs& args);
 
 /// The report path and headline numbers of RunDemo's JSON, a few lines.

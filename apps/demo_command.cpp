@@ -1,8 +1,10 @@
 // `vantage demo --out DIR`: the whole pipeline on the built-in scene in one process, the stages
 // the README's main job runs (synth, info, reconstruct, eval mesh, depth under the three
-// protocols, dibr at every eye distance, report), plus one score only the built-in scene allows:
-// every virtual view against the exact view from the eye, rendered by the scene's own ray
-// caster, next to the baseline of showing the camera image unchanged.
+// protocols, dibr at every eye distance, held-out views, report), plus one score only the
+// built-in scene allows: every virtual view against the exact view from the eye, rendered by the
+// scene's own ray caster, next to the baseline of showing the camera image unchanged. With
+// --dataset the same pipeline runs on an existing dataset, without the synthesis and without the
+// stages that need the scene's ground truth (demo.json lists them as skipped).
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,19 +14,19 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
-
-#include <opencv2/imgcodecs.hpp>
 
 #include "apps/cli.h"
 #include "apps/commands.h"
 #include "apps/depth_command.h"
 #include "apps/dibr_command.h"
 #include "apps/reconstruct_command.h"
+#include "apps/stats.h"
 #include "datasets/atomic_file.h"
 #include "datasets/image_io.h"
-#include "apps/stats.h"
 #include "datasets/synthetic.h"
 
 namespace vantage::apps {
@@ -153,67 +155,105 @@ class Progress {
 
 json RunDemo(const DemoArgs& args) {
     VANTAGE_CHECK_ARG(!args.out_dir.empty(), "--out is required");
-    args.scene.Validate();
+    const bool builtin = args.dataset.empty();
+    if (builtin) args.scene.Validate();
     VANTAGE_CHECK_ARG(args.view_width > 0 && args.view_height > 0,
                       "--size " << args.view_width << "x" << args.view_height);
+    VANTAGE_CHECK_ARG(args.depth_width >= 0 && args.depth_height >= 0 &&
+                          (args.depth_width == 0) == (args.depth_height == 0),
+                      "--depth-size " << args.depth_width << "x" << args.depth_height);
+    VANTAGE_CHECK_ARG(args.max_frames >= 0, "--frames = " << args.max_frames);
     VANTAGE_CHECK_ARG(!args.eyes_m.empty(), "--eyes names no eye distance");
     for (const double e : args.eyes_m) {
         VANTAGE_CHECK_ARG(std::isfinite(e) && e > 0 && e < 10, "--eyes: distance " << e << " m");
     }
     // The held-out views render each output frame into the one two earlier: three depth frames
-    // at least.
-    const std::size_t depth_frames = SynthDepthTimestamps(args.scene).size();
-    VANTAGE_CHECK_ARG(depth_frames >= 3, "--frames " << args.scene.num_color_frames << " gives "
-                                                     << depth_frames
-                                                     << " depth frames; the demo needs 3 or more");
+    // at least. A dataset is opened here, before anything is written, so that a wrong path
+    // leaves no output folder behind.
+    const int frames_limit = builtin ? 0 : args.max_frames;
+    std::size_t depth_frames = 0;
+    if (builtin) {
+        depth_frames = SynthDepthTimestamps(args.scene).size();
+        VANTAGE_CHECK_ARG(depth_frames >= 3,
+                          "--frames " << args.scene.num_color_frames << " gives " << depth_frames
+                                      << " depth frames; the demo needs 3 or more");
+    } else {
+        VANTAGE_CHECK_ARG(fs::is_directory(args.dataset),
+                          "--dataset " << args.dataset << " is not a folder");
+        depth_frames = OpenSequence(args.dataset, args.reader).depth.size();
+        if (frames_limit > 0) depth_frames = std::min<std::size_t>(depth_frames, frames_limit);
+        VANTAGE_CHECK_ARG(depth_frames >= 3, "--dataset "
+                                                 << args.dataset << ": " << depth_frames
+                                                 << " depth frames used; the demo needs 3 or more");
+    }
     PrepareOutputDir(args.out_dir, args.overwrite);
     const fs::path out(args.out_dir);
     const auto t0 = std::chrono::steady_clock::now();
-    Progress progress(7 + static_cast<int>(args.eyes_m.size()), args.quiet);
-    json stages = json::object(), headline;
+    Progress progress((builtin ? 7 : 5) + static_cast<int>(args.eyes_m.size()), args.quiet);
+    json stages = json::object(), headline, skipped = json::object();
+    std::string dataset = args.dataset;
 
-    progress.Begin("synth");
-    SynthArgs synth;
-    synth.out_dir = (out / "scene").string();
-    synth.options = args.scene;
-    synth.overwrite = true;  // inside DIR, which PrepareOutputDir has just checked
-    RunSynth(synth);
-    progress.End(&stages);
+    if (builtin) {
+        progress.Begin("synth");
+        SynthArgs synth;
+        synth.out_dir = (out / "scene").string();
+        synth.options = args.scene;
+        synth.overwrite = true;  // inside DIR, which PrepareOutputDir has just checked
+        RunSynth(synth);
+        progress.End(&stages);
+        dataset = synth.out_dir;
+    }
 
     progress.Begin("info");
     InfoArgs info;
-    info.dataset = synth.out_dir;
+    info.dataset = dataset;
+    info.reader = args.reader;
     info.json_out = (out / "info.json").string();
-    RunInfo(info);
+    const json ij = RunInfo(info);
     progress.End(&stages);
 
     progress.Begin("reconstruct");
     ReconstructArgs rec;
-    rec.dataset = synth.out_dir;
+    rec.dataset = dataset;
+    rec.reader = args.reader;
     rec.out_dir = (out / "reconstruction").string();
+    rec.max_frames = frames_limit;
     rec.overwrite = true;
     rec.quiet = true;
     const json rj = RunReconstruct(rec);
     progress.End(&stages);
 
-    progress.Begin("eval mesh");
-    EvalMeshArgs em;
-    em.mesh_path = (out / "reconstruction" / "mesh.ply").string();
-    em.gt_path = (out / "scene" / "mesh_gt.ply").string();
-    em.options.crop_to_mesh = true;
-    em.json_out = (out / "mesh_eval.json").string();
-    const json mj = RunEvalMesh(em);
-    progress.End(&stages);
-    const json& acc = mj["result"]["accuracy_median_m"];
-    headline["mesh"] = {{"accuracy_median_mm", acc.is_number() ? json(1e3 * acc.get<double>()) : json(nullptr)},
-                        {"completeness", mj["result"]["completeness"]},
-                        {"integrate_ms_median", rj["integrate_ms"]["median"]}};
+    if (builtin) {
+        progress.Begin("eval mesh");
+        EvalMeshArgs em;
+        em.mesh_path = (out / "reconstruction" / "mesh.ply").string();
+        em.gt_path = (out / "scene" / "mesh_gt.ply").string();
+        em.options.crop_to_mesh = true;
+        em.json_out = (out / "mesh_eval.json").string();
+        const json mj = RunEvalMesh(em);
+        progress.End(&stages);
+        const json& acc = mj["result"]["accuracy_median_m"];
+        headline["mesh"] = {
+            {"accuracy_median_mm", acc.is_number() ? json(1e3 * acc.get<double>()) : json(nullptr)},
+            {"completeness", mj["result"]["completeness"]},
+            {"integrate_ms_median", rj["integrate_ms"]["median"]}};
+    } else {
+        skipped["eval mesh"] = "needs a ground-truth mesh, which only the built-in scene has";
+        headline["mesh"] = {{"accuracy_median_mm", nullptr},
+                            {"completeness", nullptr},
+                            {"integrate_ms_median", rj["integrate_ms"]["median"]},
+                            {"skipped", skipped["eval mesh"]}};
+    }
 
     progress.Begin("depth (single, integrated, carved)");
     DepthArgs depth;
-    depth.dataset = synth.out_dir;
+    depth.dataset = dataset;
+    depth.reader = args.reader;
     depth.out_dir = (out / "depth").string();
     depth.protocols = {DepthProtocol::kSingle, DepthProtocol::kIntegrated, DepthProtocol::kCarved};
+    depth.options.width = args.depth_width;
+    depth.options.height = args.depth_height;
+    depth.max_frames = frames_limit;
     depth.overwrite = true;
     depth.quiet = true;
     const json dj = RunDepth(depth);
@@ -226,51 +266,77 @@ json RunDemo(const DemoArgs& args) {
         headline["depth"][p["protocol"].get<std::string>()] = h;
     }
 
-    const Sequence seq = OpenSequence(synth.out_dir);
-    const SyntheticScene scene = SyntheticScene::CreateDefault(args.scene.seed);
+    // Every DIBR run of the demo reads the same frames at the views' size.
+    const auto dibr_args = [&](const std::string& name, DepthProtocol protocol) {
+        DibrArgs d;
+        d.dataset = dataset;
+        d.reader = args.reader;
+        d.out_dir = (out / name).string();
+        d.depth.protocol = protocol;
+        d.depth.width = args.view_width;
+        d.depth.height = args.view_height;
+        d.max_frames = frames_limit;
+        d.save_stages = true;
+        d.overwrite = true;
+        d.quiet = true;
+        return d;
+    };
+    std::optional<Sequence> seq;
+    std::optional<SyntheticScene> scene;
+    if (builtin) {
+        seq = OpenSequence(dataset);
+        scene = SyntheticScene::CreateDefault(args.scene.seed);
+    } else {
+        skipped["view scores"] =
+            "needs the exact view from the eye, which only the built-in scene's ray caster renders";
+    }
     headline["views"] = json::object();
     for (const double eye : args.eyes_m) {
         const int cm = static_cast<int>(std::lround(eye * 100));
         const std::string name = "dibr_" + std::to_string(cm);
-        progress.Begin(name + " (eye " + std::to_string(cm) + " cm, view + score)");
-        DibrArgs d;
-        d.dataset = synth.out_dir;
-        d.out_dir = (out / name).string();
-        d.depth.width = args.view_width;
-        d.depth.height = args.view_height;
+        progress.Begin(name + " (eye " + std::to_string(cm) + " cm, view" +
+                       (builtin ? " + score)" : ")"));
+        DibrArgs d = dibr_args(name, DepthProtocol::kIntegrated);
         d.eye_in_screen_m = {0, 0, eye};
-        d.save_stages = true;
-        d.overwrite = true;
-        d.quiet = true;
         const json vj = RunDibr(d);
-        const json ev = EvaluateViews(vj, out / name, seq, scene);
-        progress.End(&stages);
         json h = {{"frames_per_second", vj["frames_per_second"]["pipeline"]},
-                  {"psnr_db", ev["vantage"]["psnr_db_median"]},
-                  {"psnr_disoccluded_db", ev["vantage"]["psnr_disoccluded_db_median"]}};
-        if (ev.contains("camera_image")) {
-            h["camera_image_psnr_db"] = ev["camera_image"]["psnr_db_median"];
-            h["camera_image_psnr_disoccluded_db"] = ev["camera_image"]["psnr_disoccluded_db_median"];
+                  {"psnr_db", nullptr},
+                  {"psnr_disoccluded_db", nullptr}};
+        if (builtin) {
+            const json ev = EvaluateViews(vj, out / name, *seq, *scene);
+            h["psnr_db"] = ev["vantage"]["psnr_db_median"];
+            h["psnr_disoccluded_db"] = ev["vantage"]["psnr_disoccluded_db_median"];
+            if (ev.contains("camera_image")) {
+                h["camera_image_psnr_db"] = ev["camera_image"]["psnr_db_median"];
+                h["camera_image_psnr_disoccluded_db"] =
+                    ev["camera_image"]["psnr_disoccluded_db_median"];
+            }
         }
+        progress.End(&stages);
         headline["views"][name] = h;
+        if (!headline.contains("stage_ms")) {
+            // Thesis Figure 5.4: the median per-frame cost of each stage of the first view.
+            const json& t = vj["timing_ms"];
+            const json& it = dj["protocols"][1]["timing_ms"];  // the integrated protocol
+            headline["stage_ms"] = {{"restore", t["restore"]["median"]},
+                                    {"warp", t["warp"]["median"]},
+                                    {"disocclusion", t["disocclusion"]["median"]},
+                                    {"fusion", it["fuse"]["median"]},
+                                    {"raycast", it["depth"]["median"]},
+                                    {"views_from", name}};
+        }
     }
 
     // Thesis 5.2 (Figures 5.5, 5.6): each frame's colour rendered from its depth into the camera
     // of the output frame two earlier, against that real frame, for each depth protocol.
     progress.Begin("held-out views (frame i into frame i-2, three protocols)");
     headline["held_out_views"] = json::object();
-    for (const DepthProtocol p : {DepthProtocol::kSingle, DepthProtocol::kIntegrated, DepthProtocol::kCarved}) {
-        const std::string name = std::string("heldout_") + ToString(p);
-        DibrArgs d;
-        d.dataset = synth.out_dir;
-        d.out_dir = (out / name).string();
-        d.depth.protocol = p;
-        d.depth.width = args.view_width;
-        d.depth.height = args.view_height;
+    for (const DepthProtocol p :
+         {DepthProtocol::kSingle, DepthProtocol::kIntegrated, DepthProtocol::kCarved}) {
+        DibrArgs d = dibr_args(std::string("heldout_") + ToString(p), p);
         d.target_offset = -2;
-        d.save_stages = true;
-        d.overwrite = true;
-        d.quiet = true;
+        // The first two frames are only targets: N frames give N - 2 views.
+        if (frames_limit > 0) d.max_frames = frames_limit - 2;
         const json vj = RunDibr(d);
         const json q = vj.value("quality", json::object());
         headline["held_out_views"][ToString(p)] = {
@@ -284,11 +350,20 @@ json RunDemo(const DemoArgs& args) {
     // demo.json first, so that the report can show the stage times and headline numbers.
     json j;
     j["out"] = args.out_dir;
-    j["scene"] = {{"frames", args.scene.num_color_frames},
-                  {"size", {args.scene.width, args.scene.height}},
-                  {"seed", args.scene.seed}};
+    if (builtin) {
+        j["scene"] = {{"frames", args.scene.num_color_frames},
+                      {"size", {args.scene.width, args.scene.height}},
+                      {"seed", args.scene.seed}};
+    } else {
+        j["dataset"] = {{"path", args.dataset},
+                        {"format", ij["format"]},
+                        {"depth_frames_used", depth_frames},
+                        {"frames_limit", frames_limit}};
+    }
     j["view_size"] = {args.view_width, args.view_height};
+    j["depth_size"] = dj["protocols"][0]["size"];
     j["headline"] = headline;
+    j["skipped_stages"] = skipped;
     j["stage_seconds"] = stages;
     WriteTextFileAtomic((out / "demo.json").string(), j.dump(2) + "\n");
     ReportArgs ra;
@@ -309,9 +384,14 @@ std::string FormatDemo(const json& j) {
     os.precision(1);
     const json& h = j["headline"];
     os << "report: " << j["report"].get<std::string>() << "\n";
-    const json& acc = h["mesh"]["accuracy_median_mm"];
-    os << "mesh: accuracy (median) " << (acc.is_number() ? acc.get<double>() : NAN)
-       << " mm, completeness " << 100 * h["mesh"]["completeness"].get<double>() << " %\n";
+    if (h["mesh"].contains("skipped")) {
+        os << "mesh: accuracy not available for this dataset ("
+           << h["mesh"]["skipped"].get<std::string>() << ")\n";
+    } else {
+        const json& acc = h["mesh"]["accuracy_median_mm"];
+        os << "mesh: accuracy (median) " << (acc.is_number() ? acc.get<double>() : NAN)
+           << " mm, completeness " << 100 * h["mesh"]["completeness"].get<double>() << " %\n";
+    }
     for (const char* p : {"single", "integrated", "carved"}) {
         if (!h["depth"].contains(p)) continue;
         const json& d = h["depth"][p];
@@ -328,8 +408,14 @@ std::string FormatDemo(const json& j) {
         if (v.is_number()) s << v.get<double>() << " dB"; else s << "-";
         return s.str();
     };
+    const json skipped = j.value("skipped_stages", json::object());
     for (auto it = h["views"].begin(); it != h["views"].end(); ++it) {
         const json& v = *it;
+        if (skipped.contains("view scores")) {
+            os << it.key() << ": " << v["frames_per_second"].get<double>()
+               << " frames/s; scores against the exact eye view not available for this dataset\n";
+            continue;
+        }
         os << it.key() << ": PSNR vs the exact eye view " << db(v["psnr_db"]);
         if (v.contains("camera_image_psnr_db")) {
             os << " (camera image unchanged: " << db(v["camera_image_psnr_db"]) << ")";
@@ -349,6 +435,14 @@ std::string FormatDemo(const json& j) {
                << " in the overlap\n";
         }
     }
+    if (h.contains("stage_ms")) {
+        const json& m = h["stage_ms"];
+        const auto ms = [](const json& v) { return v.is_number() ? v.get<double>() : NAN; };
+        os << "stages, median ms per frame: restore " << ms(m["restore"]) << ", warp "
+           << ms(m["warp"]) << ", disocclusion " << ms(m["disocclusion"]) << " ("
+           << m["views_from"].get<std::string>() << "), fusion " << ms(m["fusion"]) << ", raycast "
+           << ms(m["raycast"]) << " (integrated depth)\n";
+    }
     os << "total " << j["total_seconds"].get<double>() << " s\n";
     return os.str();
 }
@@ -357,24 +451,48 @@ void RegisterDemoCommand(CLI::App& app, CommandSet& set) {
     auto args = std::make_shared<DemoArgs>();
     auto size = std::make_shared<std::string>("320x180");
     auto scene_size = std::make_shared<std::string>();
+    auto depth_size = std::make_shared<std::string>();
+    auto format = std::make_shared<std::string>("auto");
     auto* cmd = app.add_subcommand(
-        "demo", "The whole pipeline on the built-in scene: synthesize, reconstruct, depth under "
-                "three protocols, views at 15 and 20 cm, scores against the exact eye view, report");
+        "demo",
+        "The whole pipeline on the built-in scene (or on --dataset): synthesize, "
+        "reconstruct, depth under three protocols, views at 15 and 20 cm, scores against "
+        "the exact eye view, held-out views, report");
     cmd->add_option("--out", args->out_dir, "Output folder")->required();
-    cmd->add_option("--frames", args->scene.num_color_frames, "Colour frames of the scene")
-            ->capture_default_str();
-    cmd->add_option("--seed", args->scene.seed, "Scene seed")->capture_default_str();
-    cmd->add_option("--scene-size", *scene_size, "Scene image size WxH (default 640x480)");
+    auto* dataset = cmd->add_option("--dataset", args->dataset,
+                                    "An existing dataset instead of the built-in scene (the stages "
+                                    "that need its ground truth are skipped)");
+    auto* frames = cmd->add_option("--frames", args->scene.num_color_frames,
+                                   "Colour frames of the scene; with --dataset, the first N "
+                                   "frames of every stage (default all)")
+                       ->capture_default_str();
+    auto* seed = cmd->add_option("--seed", args->scene.seed, "Scene seed")->capture_default_str();
+    auto* scene_size_opt =
+        cmd->add_option("--scene-size", *scene_size, "Scene image size WxH (default 640x480)");
+    dataset->excludes(seed)->excludes(scene_size_opt);
     cmd->add_option("--size", *size, "Virtual view size WxH")->capture_default_str();
+    cmd->add_option("--depth-size", *depth_size,
+                    "Size WxH of the depth protocols' maps (default the colour camera's)");
+    AddReaderOptions(cmd, &args->reader, format.get());
     cmd->add_option("--eyes", args->eyes_m, "Eye distances in front of the screen centre, m")
             ->delimiter(',')
             ->capture_default_str();
     cmd->add_flag("--overwrite", args->overwrite, "Write into a folder that holds results");
     cmd->add_flag("--quiet", args->quiet, "No progress lines");
-    set.Add(cmd, [args, size, scene_size] {
+    set.Add(cmd, [args, size, scene_size, depth_size, format, frames] {
+        ApplyReaderFormat(*format, &args->reader);
         std::tie(args->view_width, args->view_height) = ParseImageSize(*size, "--size");
         if (!scene_size->empty()) {
             std::tie(args->scene.width, args->scene.height) = ParseImageSize(*scene_size, "--scene-size");
+        }
+        if (!depth_size->empty()) {
+            std::tie(args->depth_width, args->depth_height) =
+                ParseImageSize(*depth_size, "--depth-size");
+        }
+        if (!args->dataset.empty() && frames->count() > 0) {
+            VANTAGE_CHECK_ARG(args->scene.num_color_frames > 0,
+                              "--frames = " << args->scene.num_color_frames);
+            args->max_frames = args->scene.num_color_frames;
         }
         std::cout << FormatDemo(RunDemo(*args));
         return 0;

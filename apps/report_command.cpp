@@ -142,6 +142,12 @@ std::string CpuModel() {
     return "unknown";
 }
 
+/// What a section shows in place of results that need ground truth the run's dataset lacks.
+std::string NotAvailable(const std::string& what, const std::string& why) {
+    return "<p class=\"na\">" + Escape(what) + ": not available for this dataset (" + Escape(why) +
+           ").</p>";
+}
+
 }  // namespace
 
 /// Returns the report's path and what it holds.
@@ -167,6 +173,15 @@ json RunReport(const ReportArgs& a) {
          << "</td></tr><tr><td>git revision</td><td>" << BuildRevision() << "</td></tr><tr><td>report written</td><td>"
          << when << "</td></tr></table>";
     ++tables;
+    // A `vantage demo` run on a dataset names the stages it skipped for want of ground truth.
+    const std::optional<json> demo = ReadJson(run / "demo.json");
+    const json skipped =
+        demo && demo->is_object() ? demo->value("skipped_stages", json::object()) : json::object();
+    const auto skip_reason = [&](const char* stage) {
+        return skipped.is_object() && skipped.contains(stage) && skipped.at(stage).is_string()
+                   ? skipped.at(stage).get<std::string>()
+                   : std::string();
+    };
 
     // Scene and reconstruction.
     if (const auto rec = ReadJson(run / "reconstruction" / "summary.json")) {
@@ -187,8 +202,13 @@ json RunReport(const ReportArgs& a) {
             row("mesh accuracy vs GT, median / p90 (mm)",
                 Num(r["accuracy_median_m"], 3, 1e3) + " / " + Num(r["accuracy_p90_m"], 3, 1e3));
             row("completeness (GT within threshold)", Num(r["completeness"]));
+        } else if (!skip_reason("eval mesh").empty()) {
+            row("mesh accuracy vs GT", "not available for this dataset");
         }
         body << "</table>";
+        if (!skip_reason("eval mesh").empty()) {
+            body << NotAvailable("Mesh accuracy and completeness", skip_reason("eval mesh"));
+        }
         ++tables;
     }
 
@@ -219,6 +239,7 @@ json RunReport(const ReportArgs& a) {
         }
         body << "</table>";
         ++tables;
+        if (err.empty()) body << NotAvailable("Depth accuracy", "no ground-truth depth");
         body << BarChart("Completeness (valid fraction)", complete, "") << " ";
         ++plots;
         if (!err.empty()) {
@@ -298,6 +319,9 @@ json RunReport(const ReportArgs& a) {
             body << BarChart("PSNR against the exact eye view", bars, "dB");
             ++plots;
         }
+    } else if (!skip_reason("view scores").empty()) {
+        body << "<h2>Views against the exact eye view</h2>"
+             << NotAvailable("Scores against the exact eye view", skip_reason("view scores"));
     }
 
     // Held-out views (thesis 5.2, Figures 5.5 and 5.6): frame i rendered into frame i-2.
@@ -377,7 +401,8 @@ json RunReport(const ReportArgs& a) {
     }
 
     // Stage times of a `vantage demo` run.
-    if (const auto demo = ReadJson(run / "demo.json"); demo && (*demo)["stage_seconds"].is_object()) {
+    if (demo && demo->is_object() && demo->contains("stage_seconds") &&
+        demo->at("stage_seconds").is_object()) {
         std::vector<std::pair<std::string, double>> bars;
         for (auto it = (*demo)["stage_seconds"].begin(); it != (*demo)["stage_seconds"].end(); ++it) {
             if (it->is_number()) bars.emplace_back(it.key(), it->get<double>());

@@ -41,7 +41,7 @@ vantage_add_test(NAME stream_test
   LABELS stream)
 
 vantage_add_test(NAME apps_realdata_test
-  SRCS apps/reconstruct_realdata_test.cpp
+  SRCS apps/reconstruct_realdata_test.cpp apps/demo_realdata_test.cpp
   LIBS vantage_cli
   LABELS realdata)
 

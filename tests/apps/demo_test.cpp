@@ -1,13 +1,14 @@
 // `vantage demo`, the README's main job, end to end through the binary on a small built-in
 // scene: every stage's outputs exist, the headline numbers are the ones the stages wrote, the
 // views beat the camera image shown unchanged against the exact eye view, and an earlier run is
-// never overwritten without --overwrite.
+// never overwritten without --overwrite. A --dataset that cannot be opened writes nothing (the
+// demo on real data is in demo_realdata_test.cpp).
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-#include <string>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "tests/support/cli_run.h"
 #include "tests/support/temp_dir.h"
@@ -87,6 +88,33 @@ TEST(Demo, RejectsBadArguments) {
         const auto r = Vantage("demo --out " + out + " " + bad);
         EXPECT_EQ(r.code, 2) << bad << ": " << r.out;
         EXPECT_FALSE(fs::exists(fs::path(out) / "demo.json")) << bad;
+    }
+}
+
+TEST(Demo, ADatasetThatIsNotThereIsAUsageErrorAndWritesNothing) {
+    vantage::testing::TempDir tmp;
+    const fs::path out = tmp.path() / "run";
+    const fs::path missing = tmp.path() / "no_such_dataset";
+    const auto r = Vantage("demo --out " + out.string() + " --dataset " + missing.string());
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("--dataset " + missing.string() + " is not a folder"), std::string::npos)
+        << r.out;
+    EXPECT_FALSE(fs::exists(out));
+
+    // A folder that holds no dataset is refused before anything is written, too.
+    fs::create_directories(tmp.path() / "empty");
+    const auto e =
+        Vantage("demo --out " + out.string() + " --dataset " + (tmp.path() / "empty").string());
+    EXPECT_NE(e.code, 0) << e.out;
+    EXPECT_FALSE(fs::exists(out));
+
+    // The built-in scene's own flags do not combine with a dataset.
+    for (const std::string bad :
+         {"--seed 3", "--scene-size 160x120", "--frames 0", "--depth-size 0x9"}) {
+        const auto b =
+            Vantage("demo --out " + out.string() + " --dataset " + tmp.path().string() + " " + bad);
+        EXPECT_EQ(b.code, 2) << bad << ": " << b.out;
+        EXPECT_FALSE(fs::exists(out)) << bad;
     }
 }
 
