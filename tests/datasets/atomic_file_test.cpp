@@ -54,29 +54,35 @@ auto Writes(const char* text) {
     return [text](const std::string& t) { return static_cast<bool>(std::ofstream(t) << text); };
 }
 
-TEST(StagedFiles, NothingChangesUntilCommitThenAllDo) {
+/// A folder holding an earlier run's mesh.ply and summary.json.
+struct OldSet {
+    OldSet() {
+        WriteTextFileAtomic(mesh, "old mesh");
+        WriteTextFileAtomic(summary, "old summary");
+    }
     TempDir tmp;
-    const std::string mesh = tmp.file("mesh.ply"), summary = tmp.file("summary.json");
-    WriteTextFileAtomic(mesh, "old mesh");
-    WriteTextFileAtomic(summary, "old summary");
+    std::string mesh = tmp.file("mesh.ply"), summary = tmp.file("summary.json");
+};
+
+TEST(StagedFiles, NothingChangesUntilCommitThenAllDo) {
+    const OldSet old;
+    const std::string &mesh = old.mesh, &summary = old.summary;
     StagedFiles out;
     out.Stage(mesh, Writes("new mesh"));
     out.Stage(summary, Writes("new summary"));
     // Staged: the old set is still what is there (plus two hidden temporaries).
     EXPECT_EQ(Slurp(mesh), "old mesh");
     EXPECT_EQ(Slurp(summary), "old summary");
-    EXPECT_EQ(Entries(tmp.path()), 4u);
+    EXPECT_EQ(Entries(old.tmp.path()), 4u);
     out.Commit();
     EXPECT_EQ(Slurp(mesh), "new mesh");
     EXPECT_EQ(Slurp(summary), "new summary");
-    EXPECT_EQ(Entries(tmp.path()), 2u);
+    EXPECT_EQ(Entries(old.tmp.path()), 2u);
 }
 
 TEST(StagedFiles, AFailedStageOrNoCommitKeepsTheOldSetAndLeavesNoTemporary) {
-    TempDir tmp;
-    const std::string mesh = tmp.file("mesh.ply"), summary = tmp.file("summary.json");
-    WriteTextFileAtomic(mesh, "old mesh");
-    WriteTextFileAtomic(summary, "old summary");
+    const OldSet old;
+    const std::string &mesh = old.mesh, &summary = old.summary;
     {
         StagedFiles out;
         out.Stage(mesh, Writes("new mesh"));
@@ -93,7 +99,7 @@ TEST(StagedFiles, AFailedStageOrNoCommitKeepsTheOldSetAndLeavesNoTemporary) {
     }
     EXPECT_EQ(Slurp(mesh), "old mesh");
     EXPECT_EQ(Slurp(summary), "old summary");
-    EXPECT_EQ(Entries(tmp.path()), 2u);
+    EXPECT_EQ(Entries(old.tmp.path()), 2u);
 }
 
 TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndRemovesItsTemporary) {
