@@ -30,6 +30,7 @@
 #include <thread>
 #include <vector>
 
+#include "apps/bench_fusion.h"
 #include "apps/cli.h"
 #include "apps/process.h"
 #include "apps/stats.h"
@@ -39,29 +40,10 @@
 #include "fusion/mesh_eval.h"
 
 namespace vantage::apps {
-namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-struct BenchFusionArgs {
-    std::vector<std::string> datasets;  // folders, or "builtin" (the built-in scene)
-    std::vector<double> voxel_sizes_m = {0.01, 0.02};
-    float trunc_voxels = 4.f;
-    int max_frames = 300;  // depth frames per run, 0 = all
-    std::string out_dir = "out/bench/fusion";
-    bool overwrite = false;
-    std::string peer;  // open3d_fusion_peer; "" = next to this binary
-    std::vector<std::string> peer_engines = {"legacy"};
-    int peer_threads = 2;            // OMP_NUM_THREADS of the peer
-    int repeats = 1;                 // interleaved runs per engine and case, >= 1
-    bool carve = true;               // also run vantage with --carve
-    bool color = true;               // fuse colour (all engines)
-    double eval_threshold_m = 0.02;  // completeness / precision threshold
-};
-
-/// The ground-truth mesh of a dataset folder: mesh_gt.ply (the built-in scene) or the one
-/// *_mesh.ply at its top (Replica); "" when there is none.
 std::string GroundTruthMesh(const std::string& folder) {
     if (fs::exists(fs::path(folder) / "mesh_gt.ply"))
         return (fs::path(folder) / "mesh_gt.ply").string();
@@ -76,6 +58,8 @@ std::string GroundTruthMesh(const std::string& folder) {
     }
     return found.size() == 1 ? found[0] : std::string();
 }
+
+namespace {
 
 std::string DefaultDatasetsRoot() {
     const char* env = std::getenv("VANTAGE_DATASETS");
@@ -98,6 +82,8 @@ struct Engine {
     std::string name;  // vantage, vantage-carve, open3d-legacy, open3d-tensor
     bool peer = false;
 };
+
+}  // namespace
 
 json RunBenchFusion(const BenchFusionArgs& args) {
     VANTAGE_CHECK_ARG(!args.voxel_sizes_m.empty(), "--voxel-size: at least one");
@@ -146,7 +132,8 @@ json RunBenchFusion(const BenchFusionArgs& args) {
             if (!fs::exists(fs::path(scene) / "mesh_gt.ply") ||
                 !fs::exists(fs::path(scene) / "depth.txt")) {
                 // In a child, so that this process stays small (see RunProcess).
-                std::cerr << "bench fusion: writing the built-in scene to " << scene << "\n";
+                if (!args.quiet)
+                    std::cerr << "bench fusion: writing the built-in scene to " << scene << "\n";
                 fs::create_directories(args.out_dir);
                 const std::string log = (fs::path(args.out_dir) / "synth_log.txt").string();
                 // 300 colour frames = 100 depth frames at the default 10 Hz.
@@ -226,8 +213,9 @@ json RunBenchFusion(const BenchFusionArgs& args) {
                         if (e.name == "vantage-carve") argv.push_back("--carve");
                     }
                     if (!args.color) argv.push_back("--no-color");
-                    std::cerr << "bench fusion: " << c.label << ", " << tag.str() << ", " << e.name
-                              << " (run " << rep + 1 << "/" << args.repeats << ")\n";
+                    if (!args.quiet)
+                        std::cerr << "bench fusion: " << c.label << ", " << tag.str() << ", "
+                                  << e.name << " (run " << rep + 1 << "/" << args.repeats << ")\n";
                     const std::size_t rss_at_spawn = CurrentRssBytes();
                     const int rc = RunProcess(argv, env, (fs::path(dir) / "log.txt").string());
                     json run = {{"dataset", c.label}, {"path", c.path}, {"voxel_size_m", voxel},
@@ -376,8 +364,6 @@ std::string FormatBenchFusion(const json& j) {
     for (const json& n : j["notes"]) s << "note: " << n.get<std::string>() << "\n";
     return s.str();
 }
-
-}  // namespace
 
 void RegisterBenchFusion(CLI::App& bench, CommandSet& set) {
     auto args = std::make_shared<BenchFusionArgs>();

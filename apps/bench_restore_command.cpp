@@ -254,7 +254,68 @@ bool Wanted(const BenchRestoreArgs& a, const std::string& name) {
     return a.only.empty() || std::find(a.only.begin(), a.only.end(), name) != a.only.end();
 }
 
+// Error against run time of the Huber-TV restoration on one case: the iteration cap (no gap
+// test) and the gap tolerance (up to 2000 iterations).
+nlohmann::json RestoreSweep(const Case& c, int runs) {
+    nlohmann::json sweep = nlohmann::json::array();
+    const cv::Mat1f g = ComputeEdgeWeights(c.color);
+    auto point = [&](const std::string& kind, double value, TvInpaintOptions o) {
+        TvInpainter tv(o);
+        std::vector<double> ms;
+        TvInpaintResult r;
+        for (int k = 0; k < runs; ++k) {
+            r = tv.RestoreDepth(c.input, g);
+            ms.push_back(r.seconds * 1e3);
+        }
+        const Score s = Evaluate(r.image, c);
+        sweep.push_back({{"kind", kind},
+                         {"value", value},
+                         {"median_ms", Median(ms)},
+                         {"rmse_mm", s.rmse_m * 1e3},
+                         {"mae_mm", s.mae_m * 1e3},
+                         {"iterations", r.iterations},
+                         {"relative_gap", r.relative_gap}});
+    };
+    for (int it : {5, 10, 20, 40, 80, 160, 320}) {
+        TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
+        o.gap_tolerance = 0.f;
+        o.max_iterations = it;
+        point("max_iterations", it, o);
+    }
+    for (double tol : {0.3, 0.1, 0.03, 0.01, 0.003, 0.001}) {
+        TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
+        o.gap_tolerance = static_cast<float>(tol);
+        o.max_iterations = 2000;
+        point("gap_tolerance", tol, o);
+    }
+    return sweep;
+}
+
 }  // namespace
+
+nlohmann::json RunRestoreTradeoff(const SyntheticScene& scene,
+                                  const PinholeIntrinsics& K,
+                                  const Pose& world_from_cam,
+                                  double hole_fraction,
+                                  std::uint64_t seed,
+                                  int runs) {
+    VANTAGE_CHECK_ARG(runs >= 1, "restore trade-off: runs = " << runs);
+    VANTAGE_CHECK_ARG(hole_fraction > 0 && hole_fraction <= 0.5,
+                      "restore trade-off: hole fraction " << hole_fraction);
+    const SynthRender r = scene.RenderGroundTruth(K, world_from_cam);
+    const Case c = MakeCase("builtin", std::to_string(K.width) + "x" + std::to_string(K.height),
+                            scene, r.depth_m, r.color, K, hole_fraction, seed);
+    nlohmann::json methods = nlohmann::json::array();
+    for (const MethodRun& m : RunMethods(c, runs, false)) methods.push_back(ToJson(m));
+    return {{"case", c.name},
+            {"size", {c.gt.cols, c.gt.rows}},
+            {"hole_fraction", cv::countNonZero(c.hole) / double(c.hole.total())},
+            {"evaluated_pixels", cv::countNonZero(c.eval)},
+            {"runs", runs},
+            {"seed", seed},
+            {"methods", methods},
+            {"sweep", RestoreSweep(c, runs)}};
+}
 
 nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
     VANTAGE_CHECK_ARG(args.runs >= 1, "--runs = " << args.runs);
@@ -365,37 +426,7 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
     // Error against run time on the first built-in 320x180 case.
     nlohmann::json sweep = nlohmann::json::array();
     if (args.sweep && !cases.empty() && cases[0].dataset == "builtin") {
-        const Case& c = cases[0];
-        const cv::Mat1f g = ComputeEdgeWeights(c.color);
-        auto point = [&](const std::string& kind, double value, TvInpaintOptions o) {
-            TvInpainter tv(o);
-            std::vector<double> ms;
-            TvInpaintResult r;
-            for (int k = 0; k < args.runs; ++k) {
-                r = tv.RestoreDepth(c.input, g);
-                ms.push_back(r.seconds * 1e3);
-            }
-            const Score s = Evaluate(r.image, c);
-            sweep.push_back({{"kind", kind},
-                             {"value", value},
-                             {"median_ms", Median(ms)},
-                             {"rmse_mm", s.rmse_m * 1e3},
-                             {"mae_mm", s.mae_m * 1e3},
-                             {"iterations", r.iterations},
-                             {"relative_gap", r.relative_gap}});
-        };
-        for (int it : {5, 10, 20, 40, 80, 160, 320}) {
-            TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
-            o.gap_tolerance = 0.f;
-            o.max_iterations = it;
-            point("max_iterations", it, o);
-        }
-        for (double tol : {0.3, 0.1, 0.03, 0.01, 0.003, 0.001}) {
-            TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
-            o.gap_tolerance = static_cast<float>(tol);
-            o.max_iterations = 2000;
-            point("gap_tolerance", tol, o);
-        }
+        sweep = RestoreSweep(cases[0], args.runs);
     }
 
     nlohmann::json context = BenchContext();

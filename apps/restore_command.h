@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "datasets/readers.h"
+#include "datasets/synthetic.h"
 #include "dibr/edge_weights.h"
 #include "dibr/tgv_inpaint.h"
 #include "dibr/tv_inpaint.h"
@@ -67,6 +68,19 @@ struct BenchRestoreArgs {
 /// inside the holes of every method, the timings and the sweep.
 /// @throws vantage::IoError if json_out cannot be written.
 nlohmann::json RunBenchRestore(const BenchRestoreArgs& args);
+
+/// Error against run time of depth restoration on one exact view of the built-in scene (at K,
+/// from world_from_cam) with holes punched as `vantage bench restore` punches them: every
+/// method and baseline once ("methods": huber, tv, huber_unweighted, cv_inpaint_ns,
+/// cv_inpaint_telea, fgs_normalized_conv with its best parameters; RMSE / MAE in the holes, mm,
+/// median ms over runs) and the Huber solver's iteration-cap and gap-tolerance sweeps ("sweep").
+/// @throws vantage::InvalidArgument if runs < 1 or hole_fraction is outside (0, 0.5].
+nlohmann::json RunRestoreTradeoff(const SyntheticScene& scene,
+                                  const PinholeIntrinsics& K,
+                                  const Pose& world_from_cam,
+                                  double hole_fraction,
+                                  std::uint64_t seed,
+                                  int runs);
 
 /// The tables `vantage bench restore` prints.
 std::string FormatBenchRestore(const nlohmann::json& result);
