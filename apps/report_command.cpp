@@ -130,6 +130,151 @@ std::string BarChart(const std::string& title, const std::vector<std::pair<std::
     return os.str();
 }
 
+/// Ticks of a linear axis over [lo, hi]: about n steps of 1, 2 or 5 times a power of ten.
+std::vector<double> LinearTicks(double lo, double hi, int n) {
+    const double raw = (hi - lo) / n;
+    const double p = std::pow(10.0, std::floor(std::log10(raw)));
+    const double step = raw / p < 1.5 ? p : raw / p < 3.5 ? 2 * p : raw / p < 7.5 ? 5 * p : 10 * p;
+    std::vector<double> t;
+    for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) t.push_back(v);
+    return t;
+}
+
+/// Ticks of a log axis over [lo, hi] (lo > 0): 1, 2 and 5 times the powers of ten inside.
+std::vector<double> LogTicks(double lo, double hi) {
+    std::vector<double> t;
+    for (int e = static_cast<int>(std::floor(std::log10(lo))); e <= std::ceil(std::log10(hi));
+         ++e) {
+        for (const double m : {1.0, 2.0, 5.0}) {
+            const double v = m * std::pow(10.0, e);
+            if (v >= lo * 0.999 && v <= hi * 1.001) t.push_back(v);
+        }
+    }
+    return t;
+}
+
+std::string Short(double v) {
+    std::ostringstream os;
+    os << std::setprecision(3) << v;
+    return os.str();
+}
+
+/// An x-y plot as inline SVG from a tradeoffs.json plot: {title, x_label, y_label, log_x,
+/// series: [{name, peer, points: [{x, y, label}]}]}. vantage's series are solid lines with
+/// round markers, peers dashed with square ones; each point carries its label (the swept value).
+std::string XyPlot(const json& plot) {
+    const bool log_x = plot.value("log_x", false);
+    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    for (const json& s : plot["series"]) {
+        for (const json& p : s["points"]) {
+            if (!p["x"].is_number() || !p["y"].is_number()) continue;
+            const double x = p["x"].get<double>(), y = p["y"].get<double>();
+            if (log_x && !(x > 0)) continue;
+            x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+        }
+    }
+    if (!(x1 >= x0) || !(y1 >= y0)) return "";
+    // Margins around the data: a factor on a log axis, a share of the range on a linear one.
+    if (log_x) {
+        x0 /= 1.25, x1 *= 1.25;
+    } else {
+        const double m = x1 > x0 ? 0.06 * (x1 - x0) : std::max(1.0, std::abs(x0) * 0.1);
+        x0 -= m, x1 += m;
+    }
+    {
+        const double m = y1 > y0 ? 0.08 * (y1 - y0) : std::max(1e-3, std::abs(y0) * 0.1);
+        y0 -= m, y1 += m;
+        if (y0 < 0 && y1 - m >= 0 && y0 + m >= 0) y0 = 0;
+    }
+    const int left = 64, top = 30, pw = 470, ph = 280, legend_w = 300;
+    const int width = left + pw + 20 + legend_w, height = top + ph + 50;
+    const auto X = [&](double x) {
+        return left + pw * (log_x ? (std::log(x) - std::log(x0)) / (std::log(x1) - std::log(x0))
+                                  : (x - x0) / (x1 - x0));
+    };
+    const auto Y = [&](double y) { return top + ph * (1.0 - (y - y0) / (y1 - y0)); };
+    static const char* kColors[] = {"#1f5fa8", "#2e8b57", "#7b3fa0", "#c0392b",
+                                    "#d35400", "#8e6c1f", "#555555", "#c71585"};
+    const std::string title = plot.value("title", std::string());
+    std::ostringstream os;
+    os << std::fixed << std::setprecision(1);
+    os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height
+       << "\" role=\"img\" class=\"xy\"><title>" << Escape(title)
+       << "</title><text x=\"0\" y=\"16\" "
+       << "font-size=\"13\" font-weight=\"bold\">" << Escape(title) << "</text><rect x=\"" << left
+       << "\" y=\"" << top << "\" width=\"" << pw << "\" height=\"" << ph
+       << "\" fill=\"none\" stroke=\"#888\"/>";
+    for (const double t : log_x ? LogTicks(x0, x1) : LinearTicks(x0, x1, 6)) {
+        os << "<line x1=\"" << X(t) << "\" y1=\"" << top << "\" x2=\"" << X(t) << "\" y2=\""
+           << top + ph << "\" stroke=\"#e4e4e4\"/><text x=\"" << X(t) << "\" y=\"" << top + ph + 15
+           << "\" font-size=\"11\" text-anchor=\"middle\">" << Short(t) << "</text>";
+    }
+    for (const double t : LinearTicks(y0, y1, 5)) {
+        os << "<line x1=\"" << left << "\" y1=\"" << Y(t) << "\" x2=\"" << left + pw << "\" y2=\""
+           << Y(t) << "\" stroke=\"#e4e4e4\"/><text x=\"" << left - 5 << "\" y=\"" << Y(t) + 4
+           << "\" font-size=\"11\" text-anchor=\"end\">" << Short(t) << "</text>";
+    }
+    os << "<text x=\"" << left + pw / 2 << "\" y=\"" << height - 8 << "\" font-size=\"12\" "
+       << "text-anchor=\"middle\">" << Escape(plot.value("x_label", std::string()))
+       << (log_x ? " (log scale)" : "") << "</text><text transform=\"translate(14," << top + ph / 2
+       << ") rotate(-90)\" font-size=\"12\" text-anchor=\"middle\">"
+       << Escape(plot.value("y_label", std::string())) << "</text>";
+    // Point labels are left out where they would overlap one already placed.
+    std::vector<std::pair<double, double>> placed;
+    const auto free_at = [&](double x, double y, std::size_t chars) {
+        for (const auto& [px, py] : placed) {
+            if (std::abs(py - y) < 10 && x < px + 6.0 * chars && px < x + 6.0 * chars) return false;
+        }
+        return true;
+    };
+    int k = 0;
+    for (const json& s : plot["series"]) {
+        const std::string color = kColors[k % 8];
+        const bool peer = s.value("peer", false);
+        std::ostringstream line;
+        int n = 0;
+        for (const json& p : s["points"]) {
+            if (!p["x"].is_number() || !p["y"].is_number() ||
+                (log_x && !(p["x"].get<double>() > 0)))
+                continue;
+            line << (n++ ? " " : "") << X(p["x"].get<double>()) << "," << Y(p["y"].get<double>());
+        }
+        if (n > 1) {
+            os << "<polyline points=\"" << line.str() << "\" fill=\"none\" stroke=\"" << color
+               << "\" stroke-width=\"1.6\"" << (peer ? " stroke-dasharray=\"5,3\"" : "") << "/>";
+        }
+        for (const json& p : s["points"]) {
+            if (!p["x"].is_number() || !p["y"].is_number() ||
+                (log_x && !(p["x"].get<double>() > 0)))
+                continue;
+            const double px = X(p["x"].get<double>()), py = Y(p["y"].get<double>());
+            if (peer) {
+                os << "<rect x=\"" << px - 4 << "\" y=\"" << py - 4
+                   << "\" width=\"8\" height=\"8\" fill=\"" << color << "\"/>";
+            } else {
+                os << "<circle cx=\"" << px << "\" cy=\"" << py << "\" r=\"3.5\" fill=\"" << color
+                   << "\"/>";
+            }
+            const std::string label = p.value("label", std::string());
+            if (!label.empty() && s["points"].size() > 1 && free_at(px + 5, py - 5, label.size())) {
+                placed.emplace_back(px + 5, py - 5);
+                os << "<text x=\"" << px + 5 << "\" y=\"" << py - 5 << "\" font-size=\"10\" fill=\""
+                   << color << "\">" << Escape(label) << "</text>";
+            }
+        }
+        const int ly = top + 8 + 18 * k;
+        const int lx = left + pw + 20;
+        os << "<line x1=\"" << lx << "\" y1=\"" << ly << "\" x2=\"" << lx + 22 << "\" y2=\"" << ly
+           << "\" stroke=\"" << color << "\" stroke-width=\"2\""
+           << (peer ? " stroke-dasharray=\"5,3\"" : "") << "/><text x=\"" << lx + 28 << "\" y=\""
+           << ly + 4 << "\" font-size=\"11\">"
+           << Escape(s.value("name", std::string()) + (peer ? " (peer)" : "")) << "</text>";
+        ++k;
+    }
+    os << "</svg>";
+    return os.str();
+}
+
 std::string CpuModel() {
     std::ifstream in("/proc/cpuinfo");
     std::string line;
@@ -400,6 +545,35 @@ json RunReport(const ReportArgs& a) {
         break;  // one folder is enough: the stages cost the same at every eye distance
     }
 
+    // Run time against error (experiment 5): the sweeps of `vantage demo`, peers on the same
+    // axes, and every point in a table.
+    if (const auto tr = ReadJson(run / "tradeoffs" / "tradeoffs.json"); tr && tr->is_object()) {
+        body << "<h2>Run time against error</h2><p>Sweeps of this run, peers on the same frames in "
+                "the same run (<code>tradeoffs/</code>). Times depend on the machine above and on "
+                "its load; compare them as ratios.</p>";
+        for (const json& plot : tr->value("plots", json::array())) {
+            const std::string svg = XyPlot(plot);
+            if (svg.empty()) continue;
+            body << "<div>" << svg << "</div>";
+            ++plots;
+            body << "<table><tr><th>series</th><th>point</th><th>"
+                 << Escape(plot.value("x_label", std::string())) << "</th><th>"
+                 << Escape(plot.value("y_label", std::string())) << "</th></tr>";
+            for (const json& s : plot["series"]) {
+                for (const json& p : s["points"]) {
+                    body << "<tr><td>" << Escape(s.value("name", std::string())) << "</td><td>"
+                         << Escape(p.value("label", std::string())) << "</td><td>" << Num(p["x"], 4)
+                         << "</td><td>" << Num(p["y"], 4) << "</td></tr>";
+                }
+            }
+            body << "</table>";
+            ++tables;
+        }
+        for (const json& n : tr->value("notes", json::array())) {
+            if (n.is_string()) body << "<p class=\"na\">" << Escape(n.get<std::string>()) << "</p>";
+        }
+    }
+
     // Stage times of a `vantage demo` run.
     if (demo && demo->is_object() && demo->contains("stage_seconds") &&
         demo->at("stage_seconds").is_object()) {
@@ -416,7 +590,10 @@ json RunReport(const ReportArgs& a) {
     std::vector<fs::path> others;
     for (const auto& e : fs::directory_iterator(run)) {
         const std::string name = e.path().filename().string();
-        if (!e.is_directory() || name == "scene" || name == "depth" || name == "reconstruction") continue;
+        if (!e.is_directory() || name == "scene" || name == "depth" || name == "reconstruction" ||
+            name == "tradeoffs") {
+            continue;
+        }
         if (fs::exists(e.path() / "summary.json")) others.push_back(e.path());
     }
     std::sort(others.begin(), others.end());
