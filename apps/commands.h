@@ -83,6 +83,11 @@ struct DemoArgs {
     int depth_width = 0;   // the depth protocols' output size, px; 0 x 0 = the colour
     int depth_height = 0;  // camera's own (the built-in scene's --scene-size)
     std::vector<double> eyes_m = {0.15, 0.20};  // eye distances in front of the screen centre
+    bool tradeoffs = true;    // the run-time-against-error sweeps (DIR/tradeoffs/); the fusion
+                              // sweep runs `vantage reconstruct` children through this process's
+                              // own executable, so callers other than vantage turn it off
+    std::string open3d_peer;  // open3d_fusion_peer for the fusion sweep ("" = bench/ next to
+                              // this binary; missing = vantage only, with a note)
     bool overwrite = false;
     bool quiet = false;            // no progress lines
 };
@@ -90,10 +95,13 @@ struct DemoArgs {
 /// Synthesizes the scene, describes it, fuses and meshes it, scores the mesh, writes depth maps
 /// under the three protocols, renders the views for every eye distance, scores each view against
 /// the exact eye view of the scene (and the camera image shown unchanged as the baseline),
-/// renders the held-out views (frame i into frame i-2) for each protocol, writes the report and
-/// DIR/demo.json (stage timings and headline numbers), and returns it. With a dataset the
-/// synthesis is left out and so are the stages that need the built-in scene's ground truth (the
-/// mesh score and the views' scores); demo.json names them under "skipped_stages".
+/// renders the held-out views (frame i into frame i-2) for each protocol, runs the
+/// run-time-against-error sweeps (DIR/tradeoffs/: fusion over the voxel size with Open3D,
+/// restoration over iterations and tolerance with OpenCV's fills, views over the image size),
+/// writes the report and DIR/demo.json (stage timings and headline numbers), and returns it.
+/// With a dataset the synthesis is left out and so are the stages that need ground truth it
+/// lacks (the views' scores, the restoration and view sweeps; the mesh score and the fusion
+/// sweep unless it ships a ground-truth mesh); demo.json names them under "skipped_stages".
 /// @throws vantage::InvalidArgument on invalid arguments (a dataset path that is not a folder
 ///         among them), before anything is written; vantage::IoError as the stages do.
 nlohmann::json RunDemo(const DemoArgs& args);

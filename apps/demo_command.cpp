@@ -1,10 +1,12 @@
 // `vantage demo --out DIR`: the whole pipeline on the built-in scene in one process, the stages
 // the README's main job runs (synth, info, reconstruct, eval mesh, depth under the three
-// protocols, dibr at every eye distance, held-out views, report), plus one score only the
-// built-in scene allows: every virtual view against the exact view from the eye, rendered by the
-// scene's own ray caster, next to the baseline of showing the camera image unchanged. With
-// --dataset the same pipeline runs on an existing dataset, without the synthesis and without the
-// stages that need the scene's ground truth (demo.json lists them as skipped).
+// protocols, dibr at every eye distance, held-out views, the run-time-against-error sweeps with
+// their peers, report), plus one score only the built-in scene allows: every virtual view
+// against the exact view from the eye, rendered by the scene's own ray caster, next to the
+// baseline of showing the camera image unchanged. With --dataset the same pipeline runs on an
+// existing dataset, without the synthesis and without the stages that need ground truth the
+// dataset lacks (demo.json lists them as skipped); a dataset that ships a ground-truth mesh
+// (Replica) has its reconstruction scored against it.
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,18 +14,23 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <iomanip>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <sstream>
 #include <string>
 
+#include "apps/bench_fusion.h"
 #include "apps/cli.h"
 #include "apps/commands.h"
 #include "apps/depth_command.h"
 #include "apps/dibr_command.h"
 #include "apps/reconstruct_command.h"
+#include "apps/restore_command.h"
 #include "apps/stats.h"
 #include "datasets/atomic_file.h"
 #include "datasets/image_io.h"
@@ -126,6 +133,184 @@ json EvaluateViews(const json& summary, const fs::path& dir, const Sequence& seq
     return j;
 }
 
+/// A point of a run-time-against-error curve.
+json Point(double x, double y, const std::string& label) {
+    return {{"x", Finite(x)}, {"y", Finite(y)}, {"label", label}};
+}
+
+/// The fusion curve of the voxel-size sweep: integrate ms per frame against the mesh's median
+/// accuracy, one series per engine of a RunBenchFusion result; the table rows go along.
+json FusionPlot(const json& bench) {
+    std::map<std::string, json> by_engine;
+    for (const json& r : bench.at("rows")) {
+        const json& ev = r["eval"];
+        if (!r["integrate_ms_median"].is_number() || !ev.is_object() ||
+            !ev["accuracy_median_m"].is_number()) {
+            continue;
+        }
+        std::ostringstream label;
+        label << r["voxel_size_m"].get<double>() * 100 << " cm";
+        json& s = by_engine[r["engine"].get<std::string>()];
+        if (s.is_null()) {
+            const std::string e = r["engine"].get<std::string>();
+            s = {{"name", e == "open3d-legacy"   ? "Open3D ScalableTSDFVolume"
+                          : e == "open3d-tensor" ? "Open3D VoxelBlockGrid"
+                                                 : e},
+                 {"peer", e.rfind("open3d", 0) == 0},
+                 {"points", json::array()}};
+        }
+        s["points"].push_back(Point(r["integrate_ms_median"].get<double>(),
+                                    1e3 * ev["accuracy_median_m"].get<double>(), label.str()));
+    }
+    json series = json::array();
+    for (auto& [name, s] : by_engine) series.push_back(s);
+    return {{"title", "Fusion: time per depth frame against mesh accuracy (voxel size sweep)"},
+            {"x_label", "integrate ms per depth frame"},
+            {"y_label", "median mesh error, mm"},
+            {"log_x", true},
+            {"series", series}};
+}
+
+/// The restoration curves: the Huber solver's iteration-cap and gap-tolerance sweeps and
+/// every method's own point (OpenCV's fills are the peers) of a RunRestoreTradeoff result.
+json RestorePlot(const json& t) {
+    json series = json::array();
+    for (const char* kind : {"max_iterations", "gap_tolerance"}) {
+        json pts = json::array();
+        for (const json& p : t.at("sweep")) {
+            if (p["kind"] != kind) continue;
+            std::ostringstream label;
+            label << p["value"].get<double>();
+            pts.push_back(
+                Point(p["median_ms"].get<double>(), p["rmse_mm"].get<double>(), label.str()));
+        }
+        series.push_back({{"name", std::string("vantage Huber-TV, ") +
+                                       (std::string(kind) == "max_iterations" ? "iteration cap"
+                                                                              : "gap tolerance")},
+                          {"peer", false},
+                          {"points", pts}});
+    }
+    for (const json& m : t.at("methods")) {
+        const std::string name = m["method"].get<std::string>();
+        const bool peer = name.rfind("cv_", 0) == 0 || name.rfind("fgs", 0) == 0;
+        const std::string shown = name == "cv_inpaint_ns"      ? "OpenCV inpaint Navier-Stokes"
+                                  : name == "cv_inpaint_telea" ? "OpenCV inpaint Telea"
+                                  : name == "fgs_normalized_conv"
+                                      ? "OpenCV FGS normalized convolution"
+                                      : "vantage " + name + " (default)";
+        series.push_back(
+            {{"name", shown},
+             {"peer", peer},
+             {"points", json::array({Point(m["median_ms"].get<double>(), m["rmse_mm"].get<double>(),
+                                           m.value("params", std::string()))})}});
+    }
+    std::ostringstream title;
+    title << "Depth restoration: run time against RMSE in the holes ("
+          << t["case"].get<std::string>() << ", "
+          << std::lround(100 * t["hole_fraction"].get<double>()) << " % holes)";
+    return {{"title", title.str()},
+            {"x_label", "ms per image"},
+            {"y_label", "RMSE in the holes, mm"},
+            {"log_x", true},
+            {"series", series}};
+}
+
+/// Run time against error (issue "report", experiment 5): the voxel-size sweep of fusion with
+/// Open3D on the same frames, the restoration sweeps with OpenCV's fills on the same image and,
+/// on the built-in scene, the view size against the PSNR of the view from the eye. Writes
+/// DIR/tradeoffs/ (fusion/, restore.json, views/) and DIR/tradeoffs/tradeoffs.json (the plots'
+/// series and notes), and returns the latter.
+json RunTradeoffs(const DemoArgs& args,
+                  const std::string& dataset,
+                  int frames_limit,
+                  const Sequence* seq,
+                  const SyntheticScene* scene,
+                  const std::function<DibrArgs(const std::string&, DepthProtocol)>& dibr_args) {
+    const fs::path dir = fs::path(args.out_dir) / "tradeoffs";
+    fs::create_directories(dir);
+    json plots = json::array(), notes = json::array(), headline = json::object();
+    const std::string gt_mesh = GroundTruthMesh(dataset);
+    if (!gt_mesh.empty()) {
+        BenchFusionArgs bf;
+        bf.datasets = {dataset};
+        bf.voxel_sizes_m = {0.04, 0.02, 0.015, 0.01};
+        bf.repeats = 2;  // interleaved, so that load on the machine hits both engines alike
+        bf.max_frames = frames_limit;
+        bf.out_dir = (dir / "fusion").string();
+        bf.overwrite = true;
+        bf.peer = args.open3d_peer;
+        bf.carve = false;
+        bf.quiet = true;  // the demo's progress line names the stage
+        const json fusion = RunBenchFusion(bf);
+        WriteTextFileAtomic((dir / "fusion" / "fusion.md").string(), FormatBenchFusion(fusion));
+        for (const json& n : fusion["notes"]) notes.push_back(n);
+        plots.push_back(FusionPlot(fusion));
+        for (const json& r : fusion["rows"]) {
+            if (std::abs(r["voxel_size_m"].get<double>() - 0.01) > 1e-9) continue;
+            const json& ev = r["eval"];
+            headline["fusion_1cm"][r["engine"].get<std::string>()] = {
+                {"integrate_ms_median", r["integrate_ms_median"]},
+                {"accuracy_median_mm", ev.is_object() && ev["accuracy_median_m"].is_number()
+                                           ? json(1e3 * ev["accuracy_median_m"].get<double>())
+                                           : json(nullptr)},
+                {"speedup_vs_open3d_legacy", r["speedup_vs_open3d_legacy"]}};
+        }
+    } else {
+        notes.push_back("fusion sweep: the dataset has no ground-truth mesh to score it against");
+    }
+    if (scene != nullptr && seq != nullptr) {
+        // Restoration on the exact view of the middle colour frame at the views' size.
+        const Timestamp t = seq->color.at(seq->color.size() / 2).t;
+        const json restore = RunRestoreTradeoff(
+            *scene, SyntheticScene::Intrinsics(args.view_width, args.view_height),
+            scene->CameraAt(t), 0.10, args.scene.seed, 3);
+        WriteTextFileAtomic((dir / "restore.json").string(), restore.dump(2) + "\n");
+        plots.push_back(RestorePlot(restore));
+        for (const json& m : restore["methods"]) {
+            headline["restore"][m["method"].get<std::string>()] = {{"rmse_mm", m["rmse_mm"]},
+                                                                   {"median_ms", m["median_ms"]}};
+        }
+
+        // View size against the view's PSNR from the eye (15 cm), the first frames only.
+        json pts = json::array(), rows = json::array();
+        for (const double scale : {0.5, 1.0, 2.0}) {
+            const int w = 2 * static_cast<int>(std::lround(args.view_width * scale / 2));
+            const int h = 2 * static_cast<int>(std::lround(args.view_height * scale / 2));
+            const std::string size = std::to_string(w) + "x" + std::to_string(h);
+            DibrArgs d = dibr_args((fs::path("tradeoffs") / "views" / size).string(),
+                                   DepthProtocol::kIntegrated);
+            d.depth.width = w;
+            d.depth.height = h;
+            d.max_frames = 10;
+            d.eye_in_screen_m = {0, 0, 0.15};
+            const json vj = RunDibr(d);
+            const json ev = EvaluateViews(vj, dir / "views" / size, *seq, *scene);
+            const double ms = vj["timing_ms"]["pipeline"]["median"].get<double>();
+            const json& psnr = ev["vantage"]["psnr_db_median"];
+            pts.push_back(Point(ms, psnr.is_number() ? psnr.get<double>() : NAN, size));
+            rows.push_back({{"size", size},
+                            {"frames", vj["frames"]},
+                            {"dibr_ms_median", ms},
+                            {"psnr_db_median", psnr},
+                            {"ssim_median", ev["vantage"]["ssim_median"]}});
+        }
+        WriteTextFileAtomic((dir / "views.json").string(), rows.dump(2) + "\n");
+        plots.push_back(
+            {{"title",
+              "View synthesis: time per view against PSNR from the eye (15 cm), by view size"},
+             {"x_label", "restore + warp + disocclusion ms per view"},
+             {"y_label", "PSNR against the exact eye view, dB"},
+             {"log_x", true},
+             {"series", json::array({{{"name", "vantage"}, {"peer", false}, {"points", pts}}})}});
+    } else {
+        notes.push_back(
+            "restoration and view-size sweeps: need the built-in scene's exact depth and eye view");
+    }
+    json j = {{"plots", plots}, {"notes", notes}, {"headline", headline}};
+    WriteTextFileAtomic((dir / "tradeoffs.json").string(), j.dump(2) + "\n");
+    return j;
+}
+
 /// One line per stage: "[k/n] name ..." then its time.
 class Progress {
    public:
@@ -189,7 +374,12 @@ json RunDemo(const DemoArgs& args) {
     PrepareOutputDir(args.out_dir, args.overwrite);
     const fs::path out(args.out_dir);
     const auto t0 = std::chrono::steady_clock::now();
-    Progress progress((builtin ? 7 : 5) + static_cast<int>(args.eyes_m.size()), args.quiet);
+    // The ground-truth mesh: the built-in scene's, or one that ships with the dataset (Replica).
+    const std::string gt_mesh =
+        builtin ? (out / "scene" / "mesh_gt.ply").string() : GroundTruthMesh(args.dataset);
+    Progress progress((builtin ? 7 : 5) + (!builtin && !gt_mesh.empty() ? 1 : 0) +
+                          static_cast<int>(args.eyes_m.size()) + (args.tradeoffs ? 1 : 0),
+                      args.quiet);
     json stages = json::object(), headline, skipped = json::object();
     std::string dataset = args.dataset;
 
@@ -223,11 +413,11 @@ json RunDemo(const DemoArgs& args) {
     const json rj = RunReconstruct(rec);
     progress.End(&stages);
 
-    if (builtin) {
+    if (!gt_mesh.empty()) {
         progress.Begin("eval mesh");
         EvalMeshArgs em;
         em.mesh_path = (out / "reconstruction" / "mesh.ply").string();
-        em.gt_path = (out / "scene" / "mesh_gt.ply").string();
+        em.gt_path = gt_mesh;
         em.options.crop_to_mesh = true;
         em.json_out = (out / "mesh_eval.json").string();
         const json mj = RunEvalMesh(em);
@@ -238,7 +428,9 @@ json RunDemo(const DemoArgs& args) {
             {"completeness", mj["result"]["completeness"]},
             {"integrate_ms_median", rj["integrate_ms"]["median"]}};
     } else {
-        skipped["eval mesh"] = "needs a ground-truth mesh, which only the built-in scene has";
+        skipped["eval mesh"] =
+            "needs a ground-truth mesh: the built-in scene's, or a *_mesh.ply at the dataset's top "
+            "(Replica)";
         headline["mesh"] = {{"accuracy_median_mm", nullptr},
                             {"completeness", nullptr},
                             {"integrate_ms_median", rj["integrate_ms"]["median"]},
@@ -346,6 +538,15 @@ json RunDemo(const DemoArgs& args) {
     }
     progress.End(&stages);
 
+    if (args.tradeoffs) {
+        progress.Begin(
+            "run time against error (fusion, restoration and view-size sweeps, with peers)");
+        const json tj = RunTradeoffs(args, dataset, frames_limit, seq ? &*seq : nullptr,
+                                     scene ? &*scene : nullptr, dibr_args);
+        headline["tradeoffs"] = tj["headline"];
+        progress.End(&stages);
+    }
+
     progress.Begin("report");
     // demo.json first, so that the report can show the stage times and headline numbers.
     json j;
@@ -443,6 +644,35 @@ std::string FormatDemo(const json& j) {
            << m["views_from"].get<std::string>() << "), fusion " << ms(m["fusion"]) << ", raycast "
            << ms(m["raycast"]) << " (integrated depth)\n";
     }
+    if (h.contains("tradeoffs")) {
+        const json& t = h["tradeoffs"];
+        const auto num = [](const json& v) { return v.is_number() ? v.get<double>() : NAN; };
+        if (t.contains("fusion_1cm")) {
+            os << "fusion at 1 cm (tradeoffs/):";
+            for (auto it = t["fusion_1cm"].begin(); it != t["fusion_1cm"].end(); ++it) {
+                os << " " << it.key() << " " << num((*it)["integrate_ms_median"])
+                   << " ms/frame, median error " << std::setprecision(2)
+                   << num((*it)["accuracy_median_mm"]) << std::setprecision(1) << " mm;";
+            }
+            if (t["fusion_1cm"].contains("vantage") &&
+                t["fusion_1cm"]["vantage"]["speedup_vs_open3d_legacy"].is_number()) {
+                os << " " << std::setprecision(2)
+                   << t["fusion_1cm"]["vantage"]["speedup_vs_open3d_legacy"].get<double>()
+                   << std::setprecision(1) << "x Open3D's speed";
+            }
+            os << "\n";
+        }
+        if (t.contains("restore")) {
+            os << "restoration RMSE in the holes (tradeoffs/restore.json):";
+            for (const char* m :
+                 {"huber", "cv_inpaint_ns", "cv_inpaint_telea", "fgs_normalized_conv"}) {
+                if (!t["restore"].contains(m)) continue;
+                os << " " << m << " " << num(t["restore"][m]["rmse_mm"]) << " mm in "
+                   << num(t["restore"][m]["median_ms"]) << " ms;";
+            }
+            os << "\n";
+        }
+    }
     os << "total " << j["total_seconds"].get<double>() << " s\n";
     return os.str();
 }
@@ -479,7 +709,15 @@ void RegisterDemoCommand(CLI::App& app, CommandSet& set) {
             ->capture_default_str();
     cmd->add_flag("--overwrite", args->overwrite, "Write into a folder that holds results");
     cmd->add_flag("--quiet", args->quiet, "No progress lines");
-    set.Add(cmd, [args, size, scene_size, depth_size, format, frames] {
+    auto no_tradeoffs = std::make_shared<bool>(false);
+    cmd->add_flag("--no-tradeoffs", *no_tradeoffs,
+                  "Skip the run-time-against-error sweeps (fusion voxel size with Open3D, "
+                  "restoration with OpenCV's fills, view size)");
+    cmd->add_option("--open3d-peer", args->open3d_peer,
+                    "open3d_fusion_peer for the fusion sweep (default: bench/open3d_fusion_peer "
+                    "next to this binary; without it the sweep runs vantage only)");
+    set.Add(cmd, [args, size, scene_size, depth_size, format, frames, no_tradeoffs] {
+        args->tradeoffs = !*no_tradeoffs;
         ApplyReaderFormat(*format, &args->reader);
         std::tie(args->view_width, args->view_height) = ParseImageSize(*size, "--size");
         if (!scene_size->empty()) {

@@ -1,7 +1,7 @@
 // `vantage demo --dataset` on real data (SUN3D studyroom, a few frames at a small size): the
 // stages that need the built-in scene's ground truth are named as skipped, every stage that can
 // run does so on exactly the frames asked for, the headline numbers are the stages' own, and the
-// report renders the run.
+// report renders the run. On Replica, which ships a ground-truth mesh, the mesh is scored.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -27,18 +27,30 @@ json Load(const fs::path& p) {
     return json::parse(in);
 }
 
+/// The demo on the first 6 frames of a dataset: views of view_w x view_h, depth maps of
+/// depth_w x depth_h, no progress lines.
+DemoArgs SixFrames(const std::string& dataset,
+                   const std::string& out,
+                   int view_w,
+                   int view_h,
+                   int depth_w,
+                   int depth_h) {
+    DemoArgs args;
+    args.out_dir = out;
+    args.dataset = dataset;
+    args.max_frames = 6;
+    args.view_width = view_w;
+    args.view_height = view_h;
+    args.depth_width = depth_w;
+    args.depth_height = depth_h;
+    args.quiet = true;
+    return args;
+}
+
 TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
     VANTAGE_REQUIRE_SHARED_DATASET(path, "sun3d_studyroom");
     testing::TempDir tmp;
-    DemoArgs args;
-    args.out_dir = tmp.file("run");
-    args.dataset = path;
-    args.max_frames = 6;
-    args.view_width = 96;
-    args.view_height = 72;
-    args.depth_width = 160;
-    args.depth_height = 120;
-    args.quiet = true;
+    const DemoArgs args = SixFrames(path, tmp.file("run"), 96, 72, 160, 120);
     const json j = RunDemo(args);
     const fs::path out(args.out_dir);
 
@@ -131,11 +143,56 @@ TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
               std::string::npos);
     EXPECT_EQ(Load(out / "demo.json")["report"], j["report"]);
 
+    // No sweep has what it needs here (no ground-truth mesh, no exact eye view): the run says so.
+    const json tr = Load(out / "tradeoffs" / "tradeoffs.json");
+    EXPECT_TRUE(tr["plots"].empty());
+    EXPECT_EQ(tr["notes"].size(), 2u);
+    EXPECT_NE(page.find("fusion sweep: the dataset has no ground-truth mesh"), std::string::npos);
+
     const std::string text = FormatDemo(j);
     EXPECT_NE(text.find("mesh: accuracy not available for this dataset"), std::string::npos)
         << text;
     EXPECT_NE(text.find("frame i rendered into frame i-2 (carved depth): PSNR"), std::string::npos)
         << text;
+}
+
+}  // namespace
+}  // namespace vantage::apps
+
+namespace vantage::apps {
+namespace {
+
+// Replica ships its ground-truth mesh (office0_mesh.ply): the demo scores the reconstruction
+// against it as it does on the built-in scene. GT depth makes the integrated depth exact to
+// about a millimetre.
+TEST(DemoRealData, ReplicaScoresTheMeshAgainstTheGroundTruthMeshItShipsWith) {
+    VANTAGE_REQUIRE_SHARED_DATASET(path, "replica_office0");
+    testing::TempDir tmp;
+    DemoArgs args = SixFrames(path, tmp.file("run"), 96, 54, 160, 90);
+    args.tradeoffs = false;  // its fusion sweep runs `vantage reconstruct`, not this binary
+    const json j = RunDemo(args);
+    const fs::path out(args.out_dir);
+    EXPECT_FALSE(j["skipped_stages"].contains("eval mesh"));
+    EXPECT_TRUE(j["skipped_stages"].contains("view scores"));
+    EXPECT_FALSE(fs::exists(out / "tradeoffs"));
+    const json mesh = Load(out / "mesh_eval.json");
+    EXPECT_EQ(fs::path(mesh["gt"]["path"].get<std::string>()).filename(), "office0_mesh.ply")
+        << mesh["gt"];
+    const json& r = mesh["result"];
+    // 1 cm voxels on exact depth: 1.6 mm over 30 frames; a shifted or mirrored volume is
+    // centimetres off.
+    EXPECT_LT(r["accuracy_median_m"].get<double>(), 0.004);
+    EXPECT_GT(r["completeness"].get<double>(), 0.05);  // 6 frames see a part of the room
+    EXPECT_DOUBLE_EQ(j["headline"]["mesh"]["accuracy_median_mm"].get<double>(),
+                     1e3 * r["accuracy_median_m"].get<double>());
+    const json d = Load(out / "depth" / "integrated" / "summary.json");
+    ASSERT_TRUE(d["accuracy"].is_object());  // Replica has GT depth
+    EXPECT_LT(d["accuracy"]["median_abs_m"].get<double>(), 0.003);
+    std::ifstream html(out / "report.html");
+    const std::string page((std::istreambuf_iterator<char>(html)),
+                           std::istreambuf_iterator<char>());
+    EXPECT_NE(page.find("mesh accuracy vs GT"), std::string::npos);
+    EXPECT_EQ(page.find("Mesh accuracy and completeness: not available"), std::string::npos);
 }
 
 }  // namespace

@@ -7,7 +7,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 
 #include "tests/support/cli_run.h"
@@ -34,7 +36,7 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     const auto r = Vantage("demo --out " + out.string() + " " + kSmall);
     ASSERT_EQ(r.code, 0) << r.out;
     EXPECT_NE(r.out.find("report: " + (out / "report.html").string()), std::string::npos) << r.out;
-    EXPECT_NE(r.out.find("[9/9] report done"), std::string::npos) << r.out;  // progress lines
+    EXPECT_NE(r.out.find("[10/10] report done"), std::string::npos) << r.out;  // progress lines
 
     for (const char* f : {"scene/rgb.txt", "scene/mesh_gt.ply", "info.json", "reconstruction/mesh.ply",
                           "reconstruction/tsdf.vdb", "mesh_eval.json", "depth/single/index.txt",
@@ -72,6 +74,57 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     EXPECT_NE(page.find("Stage times of the run"), std::string::npos);
     EXPECT_NE(page.find("Stage breakdown (dibr_15)"), std::string::npos);
     EXPECT_NE(page.find("Held-out views: frame i rendered into frame i-2"), std::string::npos);
+
+    // Run time against error: the fusion sweep over four voxel sizes (with Open3D where the
+    // build has its peer, with a note where it has not), the restoration sweeps with OpenCV's
+    // fills on the same image, and three view sizes; each plotted point is a number the sweep
+    // wrote.
+    EXPECT_NE(page.find("<h2>Run time against error</h2>"), std::string::npos);
+    const json tr = Load(out / "tradeoffs" / "tradeoffs.json");
+    ASSERT_EQ(tr["plots"].size(), 3u);
+    const json fusion = Load(out / "tradeoffs" / "fusion" / "fusion.json");
+    const bool have_peer = !fusion["context"]["peer"].is_null();
+    const json& fusion_series = tr["plots"][0]["series"];
+    ASSERT_EQ(fusion_series.size(), have_peer ? 2u : 1u);
+    if (!have_peer) {
+        EXPECT_NE(page.find("Open3D peer not found"), std::string::npos);
+    }
+    for (const json& s : fusion_series) {
+        ASSERT_EQ(s["points"].size(), 4u) << s["name"];
+        for (const json& pt : s["points"]) {
+            bool found = false;
+            for (const json& row : fusion["rows"]) {
+                found |=
+                    row["integrate_ms_median"] == pt["x"] &&
+                    1e3 * row["eval"]["accuracy_median_m"].get<double>() == pt["y"].get<double>();
+            }
+            EXPECT_TRUE(found) << s["name"] << " " << pt;
+        }
+    }
+    const json restore = Load(out / "tradeoffs" / "restore.json");
+    EXPECT_EQ(restore["size"], json({96, 54}));
+    std::map<double, json> by_cap;
+    for (const json& pt : restore["sweep"]) {
+        if (pt["kind"] == "max_iterations") by_cap[pt["value"].get<double>()] = pt;
+    }
+    ASSERT_EQ(by_cap.size(), 7u);
+    // More iterations cost more and come closer to the minimum: a lower error in the holes.
+    EXPECT_GT(by_cap[320]["iterations"].get<int>(), by_cap[5]["iterations"].get<int>());
+    EXPECT_LT(by_cap[320]["rmse_mm"].get<double>(), by_cap[5]["rmse_mm"].get<double>());
+    std::set<std::string> peers;
+    for (const json& s : tr["plots"][1]["series"]) {
+        if (s["peer"].get<bool>()) peers.insert(s["name"].get<std::string>());
+    }
+    EXPECT_EQ(peers, (std::set<std::string>{"OpenCV inpaint Navier-Stokes", "OpenCV inpaint Telea",
+                                            "OpenCV FGS normalized convolution"}));
+    const json views = Load(out / "tradeoffs" / "views.json");
+    ASSERT_EQ(views.size(), 3u);
+    EXPECT_EQ(views[0]["size"], "48x28");
+    EXPECT_EQ(views[2]["size"], "192x108");
+    for (const json& v : views) {
+        EXPECT_EQ(v["frames"].get<int>(), 4) << v;  // every output frame of the 12-frame scene
+        EXPECT_GT(v["psnr_db_median"].get<double>(), 15.0) << v;
+    }
 
     // A second run into the same folder is refused and changes nothing; --overwrite runs.
     const auto before = fs::last_write_time(out / "demo.json");
