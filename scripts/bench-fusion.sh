@@ -19,15 +19,7 @@ out="${BENCH_OUT:-out/bench/fusion}"
 # --- set-up -----------------------------------------------------------------------------------
 if [ "${BENCH_SKIP_BUILD:-0}" != 1 ]; then
   bash scripts/install-deps.sh
-  o3d_status="$(dpkg-query -W -f='${Status}' libopen3d-dev 2>/dev/null || true)"
-  if [ "$o3d_status" != "install ok installed" ]; then
-    echo "bench-fusion: installing libopen3d-dev (the Open3D 0.16 peer)"
-    SUDO=""
-    if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
-    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-      libopen3d-dev
-  fi
+  bash scripts/install-open3d.sh
   cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release -DVANTAGE_WITH_OPEN3D=ON \
     -DVANTAGE_BUILD_TESTS=OFF
   cmake --build "$build_dir" -j "$(nproc)"
