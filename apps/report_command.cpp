@@ -363,10 +363,12 @@ json RunReport(const ReportArgs& a) {
         if (fs::exists(run / "depth" / p / "summary.json")) protocols.push_back(p);
     }
     if (!protocols.empty()) {
-        body << "<h2>Depth protocols</h2><p>Depth maps aligned to the colour frames (thesis 4.3, 5.1): "
-                "single-frame, integrated (raycast of the TSDF fused so far) and carved. Accuracy over "
-                "pixels valid in both map and ground truth.</p><table><tr><th>protocol</th><th>frames</th>"
-                "<th>completeness</th><th>median |err| mm</th><th>p90 mm</th><th>&gt;2 cm</th>"
+        body << "<h2>Depth protocols</h2><p>Depth maps aligned to the colour frames (thesis 4.3, "
+                "5.1): single-frame, integrated (raycast of the TSDF fused so far) and carved. "
+                "Accuracy over pixels valid in both map and ground truth; the RMSE is over all of "
+                "them, so the few large errors (the &gt;2 cm share) dominate it.</p><table><tr>"
+                "<th>protocol</th><th>frames</th><th>completeness</th><th>median |err| mm</th>"
+                "<th>p90 mm</th><th>RMSE mm</th><th>&gt;2 cm</th>"
                 "<th>fuse ms</th><th>depth ms</th><th>frames/s</th></tr>";
         std::vector<std::pair<std::string, double>> complete, err;
         for (const auto& p : protocols) {
@@ -376,9 +378,11 @@ json RunReport(const ReportArgs& a) {
                  << Num(j["completeness"]["mean"]) << "</td><td>"
                  << (acc.is_object() ? Num(acc["median_abs_m"], 3, 1e3) : "-") << "</td><td>"
                  << (acc.is_object() ? Num(acc["p90_abs_m"], 3, 1e3) : "-") << "</td><td>"
-                 << (acc.is_object() ? Num(acc["frac_over_2cm"]) : "-") << "</td><td>"
-                 << Num(j["timing_ms"]["fuse"]["median"]) << "</td><td>" << Num(j["timing_ms"]["depth"]["median"])
-                 << "</td><td>" << Num(j["timing_ms"]["frames_per_second"]) << "</td></tr>";
+                 << (acc.is_object() ? Num(acc.value("rmse_m", json()), 4, 1e3) : "-")
+                 << "</td><td>" << (acc.is_object() ? Num(acc["frac_over_2cm"]) : "-")
+                 << "</td><td>" << Num(j["timing_ms"]["fuse"]["median"]) << "</td><td>"
+                 << Num(j["timing_ms"]["depth"]["median"]) << "</td><td>"
+                 << Num(j["timing_ms"]["frames_per_second"]) << "</td></tr>";
             complete.emplace_back(p, j["completeness"]["mean"].get<double>());
             if (acc.is_object()) err.emplace_back(p, 1e3 * acc["median_abs_m"].get<double>());
         }
