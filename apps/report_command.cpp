@@ -617,13 +617,32 @@ json RunReport(const ReportArgs& a) {
         }
         body << "</table><div>";
         ++tables;
+        // A view folder with its stages: the figure grid of its middle frame, every stage in
+        // pipeline order and the view. Otherwise up to 8 of its images.
         std::vector<fs::path> pngs;
-        for (const auto& e : fs::recursive_directory_iterator(dir)) {
-            if (e.is_regular_file() && e.path().extension() == ".png") pngs.push_back(e.path());
+        const json frames = j.value("per_frame", json::array());
+        if (fs::is_directory(dir / "stages") && frames.is_array() && !frames.empty() &&
+            frames[frames.size() / 2].contains("t")) {
+            const std::string t = frames[frames.size() / 2]["t"].get<std::string>();
+            for (const auto& e : fs::directory_iterator(dir / "stages")) {
+                const std::string name = e.path().filename().string();
+                if (e.path().extension() == ".png" && name.rfind(t + "_", 0) == 0) {
+                    pngs.push_back(e.path());
+                }
+            }
+            std::sort(pngs.begin(), pngs.end());
+            if (fs::exists(dir / "color" / (t + ".png"))) {
+                pngs.push_back(dir / "color" / (t + ".png"));
+            }
+            body << "<h3>Frame " << Escape(t) << ", stage by stage</h3>";
+        } else {
+            for (const auto& e : fs::recursive_directory_iterator(dir)) {
+                if (e.is_regular_file() && e.path().extension() == ".png") pngs.push_back(e.path());
+            }
+            std::sort(pngs.begin(), pngs.end());
         }
-        std::sort(pngs.begin(), pngs.end());
-        const std::size_t step = std::max<std::size_t>(1, pngs.size() / 8);
-        for (std::size_t i = 0; i < pngs.size() && i / step < 8; i += step) {
+        const std::size_t step = std::max<std::size_t>(1, pngs.size() / 12);
+        for (std::size_t i = 0; i < pngs.size() && i / step < 12; i += step) {
             cv::Mat m = cv::imread(pngs[i].string(), cv::IMREAD_UNCHANGED);
             if (m.empty()) continue;
             if (m.type() == CV_16UC1) {
@@ -635,7 +654,19 @@ json RunReport(const ReportArgs& a) {
             } else if (m.channels() == 4) {
                 cv::cvtColor(m, m, cv::COLOR_BGRA2BGR);
             }
-            body << ImgTag(m, fs::relative(pngs[i], dir).string());
+            // A stage image is named by its stage ("t_c_restored_depth.png": "restored depth").
+            std::string caption = fs::relative(pngs[i], dir).string();
+            const std::string stem = pngs[i].stem().string();
+            const std::size_t us = stem.find('_');
+            if (pngs[i].parent_path().filename() == "stages" && us != std::string::npos &&
+                stem.size() > us + 3 && stem[us + 2] == '_') {
+                caption = stem.substr(us + 3);
+                std::replace(caption.begin(), caption.end(), '_', ' ');
+            } else if (pngs[i].parent_path().filename() == "color" &&
+                       fs::is_directory(dir / "stages")) {
+                caption = "the view";
+            }
+            body << ImgTag(m, caption);
             ++images;
         }
         body << "</div>";
