@@ -74,6 +74,14 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     EXPECT_NE(page.find("Stage times of the run"), std::string::npos);
     EXPECT_NE(page.find("Stage breakdown (dibr_15)"), std::string::npos);
     EXPECT_NE(page.find("Held-out views: frame i rendered into frame i-2"), std::string::npos);
+    // The figure grid of a view: its middle frame stage by stage, then the view itself.
+    EXPECT_NE(page.find(", stage by stage</h3>"), std::string::npos);
+    for (const char* caption : {"input depth", "restored depth", "warped color", "contour",
+                                "filled color", "the view", "difference"}) {
+        EXPECT_NE(page.find("<figcaption>" + std::string(caption) + "</figcaption>"),
+                  std::string::npos)
+            << caption;
+    }
 
     // Run time against error: the fusion sweep over four voxel sizes (with Open3D where the
     // build has its peer, with a note where it has not), the restoration sweeps with OpenCV's
