@@ -293,18 +293,24 @@ nlohmann::json RestoreSweep(const Case& c, int runs) {
 
 }  // namespace
 
-nlohmann::json RunRestoreTradeoff(const SyntheticScene& scene,
+nlohmann::json RunRestoreTradeoff(const DepthImage& reference,
+                                  const ColorImage& color,
                                   const PinholeIntrinsics& K,
-                                  const Pose& world_from_cam,
                                   double hole_fraction,
                                   std::uint64_t seed,
                                   int runs) {
     VANTAGE_CHECK_ARG(runs >= 1, "restore trade-off: runs = " << runs);
     VANTAGE_CHECK_ARG(hole_fraction > 0 && hole_fraction <= 0.5,
                       "restore trade-off: hole fraction " << hole_fraction);
-    const SynthRender r = scene.RenderGroundTruth(K, world_from_cam);
-    const Case c = MakeCase("builtin", std::to_string(K.width) + "x" + std::to_string(K.height),
-                            scene, r.depth_m, r.color, K, hole_fraction, seed);
+    VANTAGE_CHECK_ARG(
+        reference.size() == color.size() && reference.cols == K.width && reference.rows == K.height,
+        "restore trade-off: depth " << reference.cols << "x" << reference.rows << ", colour "
+                                    << color.cols << "x" << color.rows << ", camera " << K.width
+                                    << "x" << K.height);
+    // The built-in scene only lends its sensor model to the hole pattern.
+    const SyntheticScene scene = SyntheticScene::CreateDefault(seed);
+    const Case c = MakeCase("", std::to_string(K.width) + "x" + std::to_string(K.height), scene,
+                            reference, color, K, hole_fraction, seed);
     nlohmann::json methods = nlohmann::json::array();
     for (const MethodRun& m : RunMethods(c, runs, false)) methods.push_back(ToJson(m));
     return {{"case", c.name},

@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <iomanip>
 #include <iostream>
@@ -29,11 +30,13 @@
 #include "apps/commands.h"
 #include "apps/depth_command.h"
 #include "apps/dibr_command.h"
+#include "apps/process.h"
 #include "apps/reconstruct_command.h"
 #include "apps/restore_command.h"
 #include "apps/stats.h"
 #include "datasets/atomic_file.h"
 #include "datasets/image_io.h"
+#include "datasets/resample.h"
 #include "datasets/synthetic.h"
 
 namespace vantage::apps {
@@ -215,6 +218,43 @@ json RestorePlot(const json& t) {
             {"series", series}};
 }
 
+/// A depth map of the single-frame protocol with its colour frame and camera.
+struct SingleFrame {
+    DepthImage depth;
+    ColorImage color;  // resampled to the depth map's size
+    PinholeIntrinsics K;
+};
+
+/// The middle frame that `vantage depth --protocol single` wrote into dir (index.txt,
+/// summary.json, depth/<t>.png), or nothing when there is none.
+std::optional<SingleFrame> MiddleSingleFrame(const fs::path& dir) {
+    std::ifstream idx(dir / "index.txt");
+    std::vector<std::pair<std::string, std::string>> rows;  // colour file, depth file
+    std::string line;
+    while (std::getline(idx, line)) {
+        if (line.empty() || line[0] == '#') continue;
+        std::istringstream is(line);
+        std::string t, rgb, dep;
+        if (is >> t >> rgb >> dep) rows.emplace_back(rgb, dep);
+    }
+    const json summary = ReadJsonFile((dir / "summary.json").string());
+    if (rows.empty() || !summary.is_object() || !summary.contains("intrinsics"))
+        return std::nullopt;
+    json k = summary["intrinsics"];
+    k["width"] = summary.at("size").at(0);
+    k["height"] = summary.at("size").at(1);
+    SingleFrame f;
+    f.K = IntrinsicsFromJson(k);
+    DepthEncoding enc;
+    enc.kind = DepthEncoding::Kind::kScaled;
+    enc.units_per_m = 1000.0;
+    const auto& [rgb, dep] = rows[rows.size() / 2];
+    f.depth = ReadDepthImage((dir / dep).string(), enc);
+    const ColorImage color = ReadColorImage(rgb);
+    f.color = CropResize::To(color.cols, color.rows, f.depth.cols, f.depth.rows).Apply(color);
+    return f;
+}
+
 /// Run time against error (issue "report", experiment 5): the voxel-size sweep of fusion with
 /// Open3D on the same frames, the restoration sweeps with OpenCV's fills on the same image and,
 /// on the built-in scene, the view size against the PSNR of the view from the eye. Writes
@@ -258,54 +298,82 @@ json RunTradeoffs(const DemoArgs& args,
     } else {
         notes.push_back("fusion sweep: the dataset has no ground-truth mesh to score it against");
     }
+    // Restoration on the middle output frame at the views' size: the exact depth of the
+    // built-in scene, or a dataset's own single-frame depth map (aligned to its colour frame by
+    // the depth stage) as the reference.
+    const PinholeIntrinsics K_view = SyntheticScene::Intrinsics(args.view_width, args.view_height);
+    json restore;
+    std::string reference;
     if (scene != nullptr && seq != nullptr) {
-        // Restoration on the exact view of the middle colour frame at the views' size.
         const Timestamp t = seq->color.at(seq->color.size() / 2).t;
-        const json restore = RunRestoreTradeoff(
-            *scene, SyntheticScene::Intrinsics(args.view_width, args.view_height),
-            scene->CameraAt(t), 0.10, args.scene.seed, 3);
+        const SynthRender r = scene->RenderGroundTruth(K_view, scene->CameraAt(t));
+        restore = RunRestoreTradeoff(r.depth_m, r.color, K_view, 0.10, args.scene.seed, 3);
+        reference = "exact depth";
+    } else if (const auto frame = MiddleSingleFrame(fs::path(args.out_dir) / "depth" / "single")) {
+        const CropResize to_view =
+            CropResize::To(frame->K.width, frame->K.height, args.view_width, args.view_height);
+        restore = RunRestoreTradeoff(to_view.Apply(frame->depth), to_view.Apply(frame->color),
+                                     to_view.Apply(frame->K), 0.10, 1, 3);
+        reference = "the sensor's own depth";
+    }
+    if (!restore.is_null()) {
+        restore["reference"] = reference;
         WriteTextFileAtomic((dir / "restore.json").string(), restore.dump(2) + "\n");
         plots.push_back(RestorePlot(restore));
         for (const json& m : restore["methods"]) {
             headline["restore"][m["method"].get<std::string>()] = {{"rmse_mm", m["rmse_mm"]},
                                                                    {"median_ms", m["median_ms"]}};
         }
-
-        // View size against the view's PSNR from the eye (15 cm), the first frames only.
-        json pts = json::array(), rows = json::array();
-        for (const double scale : {0.5, 1.0, 2.0}) {
-            const int w = 2 * static_cast<int>(std::lround(args.view_width * scale / 2));
-            const int h = 2 * static_cast<int>(std::lround(args.view_height * scale / 2));
-            const std::string size = std::to_string(w) + "x" + std::to_string(h);
-            DibrArgs d = dibr_args((fs::path("tradeoffs") / "views" / size).string(),
-                                   DepthProtocol::kIntegrated);
-            d.depth.width = w;
-            d.depth.height = h;
-            d.max_frames = 10;
-            d.eye_in_screen_m = {0, 0, 0.15};
-            const json vj = RunDibr(d);
-            const json ev = EvaluateViews(vj, dir / "views" / size, *seq, *scene);
-            const double ms = vj["timing_ms"]["pipeline"]["median"].get<double>();
-            const json& psnr = ev["vantage"]["psnr_db_median"];
-            pts.push_back(Point(ms, psnr.is_number() ? psnr.get<double>() : NAN, size));
-            rows.push_back({{"size", size},
-                            {"frames", vj["frames"]},
-                            {"dibr_ms_median", ms},
-                            {"psnr_db_median", psnr},
-                            {"ssim_median", ev["vantage"]["ssim_median"]}});
-        }
-        WriteTextFileAtomic((dir / "views.json").string(), rows.dump(2) + "\n");
-        plots.push_back(
-            {{"title",
-              "View synthesis: time per view against PSNR from the eye (15 cm), by view size"},
-             {"x_label", "restore + warp + disocclusion ms per view"},
-             {"y_label", "PSNR against the exact eye view, dB"},
-             {"log_x", true},
-             {"series", json::array({{{"name", "vantage"}, {"peer", false}, {"points", pts}}})}});
     } else {
-        notes.push_back(
-            "restoration and view-size sweeps: need the built-in scene's exact depth and eye view");
+        notes.push_back("restoration sweep: no single-frame depth map to punch holes into");
     }
+
+    // View size against the quality of the view: PSNR against the exact view from the eye
+    // (15 cm) on the built-in scene; elsewhere PSNR in the overlap of each frame rendered into
+    // the real frame two earlier. The first frames only.
+    json pts = json::array(), rows = json::array();
+    const bool exact = scene != nullptr && seq != nullptr;
+    const int views = frames_limit > 0 ? std::min(10, frames_limit - 2) : 10;
+    for (const double scale : {0.5, 1.0, 2.0}) {
+        const int w = 2 * static_cast<int>(std::lround(args.view_width * scale / 2));
+        const int h = 2 * static_cast<int>(std::lround(args.view_height * scale / 2));
+        const std::string size = std::to_string(w) + "x" + std::to_string(h);
+        DibrArgs d = dibr_args((fs::path("tradeoffs") / "views" / size).string(),
+                               DepthProtocol::kIntegrated);
+        d.depth.width = w;
+        d.depth.height = h;
+        d.max_frames = views;
+        d.eye_in_screen_m = {0, 0, 0.15};
+        if (!exact) d.target_offset = -2;
+        const json vj = RunDibr(d);
+        const double ms = vj["timing_ms"]["pipeline"]["median"].get<double>();
+        json psnr, ssim;
+        if (exact) {
+            const json ev = EvaluateViews(vj, dir / "views" / size, *seq, *scene);
+            psnr = ev["vantage"]["psnr_db_median"];
+            ssim = ev["vantage"]["ssim_median"];
+        } else {
+            const json q = vj.value("quality", json::object());
+            psnr = q.value("psnr_overlap_db_median", json());
+            ssim = q.value("ssim_overlap_median", json());
+        }
+        pts.push_back(Point(ms, psnr.is_number() ? psnr.get<double>() : NAN, size));
+        rows.push_back({{"size", size},
+                        {"frames", vj["frames"]},
+                        {"dibr_ms_median", ms},
+                        {"psnr_db_median", psnr},
+                        {"ssim_median", ssim}});
+    }
+    WriteTextFileAtomic((dir / "views.json").string(), rows.dump(2) + "\n");
+    plots.push_back(
+        {{"title", exact ? "View synthesis: time per view against PSNR from the eye (15 cm), by "
+                           "view size"
+                         : "View synthesis: time per view against held-out PSNR (frame i "
+                           "rendered into frame i-2), by view size"},
+         {"x_label", "restore + warp + disocclusion ms per view"},
+         {"y_label", exact ? "PSNR against the exact eye view, dB" : "PSNR in the overlap, dB"},
+         {"log_x", true},
+         {"series", json::array({{{"name", "vantage"}, {"peer", false}, {"points", pts}}})}});
     json j = {{"plots", plots}, {"notes", notes}, {"headline", headline}};
     WriteTextFileAtomic((dir / "tradeoffs.json").string(), j.dump(2) + "\n");
     return j;

@@ -10,7 +10,6 @@
 #include <vector>
 
 #include "datasets/readers.h"
-#include "datasets/synthetic.h"
 #include "dibr/edge_weights.h"
 #include "dibr/tgv_inpaint.h"
 #include "dibr/tv_inpaint.h"
@@ -69,15 +68,18 @@ struct BenchRestoreArgs {
 /// @throws vantage::IoError if json_out cannot be written.
 nlohmann::json RunBenchRestore(const BenchRestoreArgs& args);
 
-/// Error against run time of depth restoration on one exact view of the built-in scene (at K,
-/// from world_from_cam) with holes punched as `vantage bench restore` punches them: every
-/// method and baseline once ("methods": huber, tv, huber_unweighted, cv_inpaint_ns,
-/// cv_inpaint_telea, fgs_normalized_conv with its best parameters; RMSE / MAE in the holes, mm,
-/// median ms over runs) and the Huber solver's iteration-cap and gap-tolerance sweeps ("sweep").
-/// @throws vantage::InvalidArgument if runs < 1 or hole_fraction is outside (0, 0.5].
-nlohmann::json RunRestoreTradeoff(const SyntheticScene& scene,
+/// Error against run time of depth restoration on one depth map (the reference: exact depth,
+/// or a sensor's own measurement) and its registered colour image at K, with holes punched as
+/// `vantage bench restore` punches them (the built-in scene's sensor model plus blobs, from
+/// seed): every method and baseline once ("methods": huber, tv, huber_unweighted,
+/// cv_inpaint_ns, cv_inpaint_telea, fgs_normalized_conv with its best parameters; RMSE / MAE
+/// against the reference in the holes where it is valid, mm, median ms over runs) and the Huber
+/// solver's iteration-cap and gap-tolerance sweeps ("sweep").
+/// @throws vantage::InvalidArgument if runs < 1, hole_fraction is outside (0, 0.5] or the
+///         sizes of depth, colour and K differ.
+nlohmann::json RunRestoreTradeoff(const DepthImage& reference,
+                                  const ColorImage& color,
                                   const PinholeIntrinsics& K,
-                                  const Pose& world_from_cam,
                                   double hole_fraction,
                                   std::uint64_t seed,
                                   int runs);

@@ -143,11 +143,23 @@ TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
               std::string::npos);
     EXPECT_EQ(Load(out / "demo.json")["report"], j["report"]);
 
-    // No sweep has what it needs here (no ground-truth mesh, no exact eye view): the run says so.
+    // The sweeps that real data allows: restoration against the sensor's own depth in punched
+    // holes, and view size against the held-out PSNR; the fusion sweep needs a ground-truth
+    // mesh, and the run says so.
     const json tr = Load(out / "tradeoffs" / "tradeoffs.json");
-    EXPECT_TRUE(tr["plots"].empty());
-    EXPECT_EQ(tr["notes"].size(), 2u);
+    ASSERT_EQ(tr["plots"].size(), 2u);
+    EXPECT_EQ(tr["notes"].size(), 1u);
     EXPECT_NE(page.find("fusion sweep: the dataset has no ground-truth mesh"), std::string::npos);
+    const json restore = Load(out / "tradeoffs" / "restore.json");
+    EXPECT_EQ(restore["reference"], "the sensor's own depth");
+    EXPECT_EQ(restore["size"], json({96, 72}));
+    EXPECT_GT(restore["evaluated_pixels"].get<int>(), 0);
+    const json views = Load(out / "tradeoffs" / "views.json");
+    ASSERT_EQ(views.size(), 3u);
+    for (const json& v : views) {
+        EXPECT_EQ(v["frames"].get<int>(), 4) << v;  // 6 frames: 4 views into the frame 2 earlier
+        EXPECT_GT(v["psnr_db_median"].get<double>(), 15.0) << v;
+    }
 
     const std::string text = FormatDemo(j);
     EXPECT_NE(text.find("mesh: accuracy not available for this dataset"), std::string::npos)
