@@ -328,20 +328,15 @@ json RunTradeoffs(const DemoArgs& args,
         notes.push_back("restoration sweep: no single-frame depth map to punch holes into");
     }
 
-    // View size against the quality of the view: PSNR against the exact view from the eye
-    // (15 cm) on the built-in scene; elsewhere PSNR in the overlap of each frame rendered into
-    // the real frame two earlier. The first frames only.
-    json pts = json::array(), rows = json::array();
+    // The views' quality: PSNR against the exact view from the eye (15 cm) on the built-in
+    // scene; elsewhere PSNR in the overlap of each frame rendered into the real frame two
+    // earlier. The first frames only. One run of `vantage dibr` per point, into
+    // tradeoffs/<sub>/.
     const bool exact = scene != nullptr && seq != nullptr;
     const int views = frames_limit > 0 ? std::min(10, frames_limit - 2) : 10;
-    for (const double scale : {0.5, 1.0, 2.0}) {
-        const int w = 2 * static_cast<int>(std::lround(args.view_width * scale / 2));
-        const int h = 2 * static_cast<int>(std::lround(args.view_height * scale / 2));
-        const std::string size = std::to_string(w) + "x" + std::to_string(h);
-        DibrArgs d = dibr_args((fs::path("tradeoffs") / "views" / size).string(),
-                               DepthProtocol::kIntegrated);
-        d.depth.width = w;
-        d.depth.height = h;
+    const auto view_point = [&](DibrArgs d, const fs::path& sub, const std::string& label,
+                                json* pts, json* rows) {
+        d.out_dir = (fs::path(args.out_dir) / "tradeoffs" / sub).string();
         d.max_frames = views;
         d.eye_in_screen_m = {0, 0, 0.15};
         if (!exact) d.target_offset = -2;
@@ -349,7 +344,7 @@ json RunTradeoffs(const DemoArgs& args,
         const double ms = vj["timing_ms"]["pipeline"]["median"].get<double>();
         json psnr, ssim;
         if (exact) {
-            const json ev = EvaluateViews(vj, dir / "views" / size, *seq, *scene);
+            const json ev = EvaluateViews(vj, d.out_dir, *seq, *scene);
             psnr = ev["vantage"]["psnr_db_median"];
             ssim = ev["vantage"]["ssim_median"];
         } else {
@@ -357,23 +352,63 @@ json RunTradeoffs(const DemoArgs& args,
             psnr = q.value("psnr_overlap_db_median", json());
             ssim = q.value("ssim_overlap_median", json());
         }
-        pts.push_back(Point(ms, psnr.is_number() ? psnr.get<double>() : NAN, size));
-        rows.push_back({{"size", size},
-                        {"frames", vj["frames"]},
-                        {"dibr_ms_median", ms},
-                        {"psnr_db_median", psnr},
-                        {"ssim_median", ssim}});
+        pts->push_back(Point(ms, psnr.is_number() ? psnr.get<double>() : NAN, label));
+        rows->push_back({{"point", label},
+                         {"frames", vj["frames"]},
+                         {"dibr_ms_median", ms},
+                         {"psnr_db_median", psnr},
+                         {"ssim_median", ssim}});
+    };
+    const std::string quality_title =
+        exact ? "PSNR from the eye (15 cm)" : "held-out PSNR (frame i rendered into frame i-2)";
+    const auto view_plot = [&](const std::string& by, const json& series) {
+        return json{
+            {"title", "View synthesis: time per view against " + quality_title + ", by " + by},
+            {"x_label", "restore + warp + disocclusion ms per view"},
+            {"y_label", exact ? "PSNR against the exact eye view, dB" : "PSNR in the overlap, dB"},
+            {"log_x", true},
+            {"series", series}};
+    };
+    // View size.
+    json rows = json::array();
+    {
+        json pts = json::array();
+        for (const double scale : {0.5, 1.0, 2.0}) {
+            const int w = 2 * static_cast<int>(std::lround(args.view_width * scale / 2));
+            const int h = 2 * static_cast<int>(std::lround(args.view_height * scale / 2));
+            const std::string size = std::to_string(w) + "x" + std::to_string(h);
+            DibrArgs d = dibr_args("", DepthProtocol::kIntegrated);
+            d.depth.width = w;
+            d.depth.height = h;
+            view_point(d, fs::path("views") / size, size, &pts, &rows);
+        }
+        plots.push_back(view_plot(
+            "view size", json::array({{{"name", "vantage"}, {"peer", false}, {"points", pts}}})));
+    }
+    // The TV solvers' iteration cap (restoration, disocclusion depth and colour together; the
+    // gap test off), and the defaults (400 at most, relative gap 1e-3).
+    {
+        json capped = json::array(), by_default = json::array();
+        for (const int cap : {10, 25, 50, 100, 200}) {
+            DibrArgs d = dibr_args("", DepthProtocol::kIntegrated);
+            for (TvInpaintOptions* o : {&d.synthesis.restore_tv, &d.synthesis.disocclusion.depth_tv,
+                                        &d.synthesis.disocclusion.color_tv}) {
+                o->max_iterations = cap;
+                o->gap_tolerance = 0.f;
+            }
+            view_point(d, fs::path("views") / ("iterations_" + std::to_string(cap)),
+                       std::to_string(cap) + " it", &capped, &rows);
+        }
+        view_point(dibr_args("", DepthProtocol::kIntegrated),
+                   fs::path("views") / "iterations_default", "default", &by_default, &rows);
+        plots.push_back(view_plot(
+            "TV iterations",
+            json::array({{{"name", "vantage, iteration cap"}, {"peer", false}, {"points", capped}},
+                         {{"name", "vantage, defaults (gap 1e-3, 400 at most)"},
+                          {"peer", false},
+                          {"points", by_default}}})));
     }
     WriteTextFileAtomic((dir / "views.json").string(), rows.dump(2) + "\n");
-    plots.push_back(
-        {{"title", exact ? "View synthesis: time per view against PSNR from the eye (15 cm), by "
-                           "view size"
-                         : "View synthesis: time per view against held-out PSNR (frame i "
-                           "rendered into frame i-2), by view size"},
-         {"x_label", "restore + warp + disocclusion ms per view"},
-         {"y_label", exact ? "PSNR against the exact eye view, dB" : "PSNR in the overlap, dB"},
-         {"log_x", true},
-         {"series", json::array({{{"name", "vantage"}, {"peer", false}, {"points", pts}}})}});
     json j = {{"plots", plots}, {"notes", notes}, {"headline", headline}};
     WriteTextFileAtomic((dir / "tradeoffs.json").string(), j.dump(2) + "\n");
     return j;

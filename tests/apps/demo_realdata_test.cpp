@@ -147,7 +147,7 @@ TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
     // holes, and view size against the held-out PSNR; the fusion sweep needs a ground-truth
     // mesh, and the run says so.
     const json tr = Load(out / "tradeoffs" / "tradeoffs.json");
-    ASSERT_EQ(tr["plots"].size(), 2u);
+    ASSERT_EQ(tr["plots"].size(), 3u);
     EXPECT_EQ(tr["notes"].size(), 1u);
     EXPECT_NE(page.find("fusion sweep: the dataset has no ground-truth mesh"), std::string::npos);
     const json restore = Load(out / "tradeoffs" / "restore.json");
@@ -155,7 +155,7 @@ TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
     EXPECT_EQ(restore["size"], json({96, 72}));
     EXPECT_GT(restore["evaluated_pixels"].get<int>(), 0);
     const json views = Load(out / "tradeoffs" / "views.json");
-    ASSERT_EQ(views.size(), 3u);
+    ASSERT_EQ(views.size(), 9u);  // three sizes, five iteration caps, the defaults
     for (const json& v : views) {
         EXPECT_EQ(v["frames"].get<int>(), 4) << v;  // 6 frames: 4 views into the frame 2 earlier
         EXPECT_GT(v["psnr_db_median"].get<double>(), 15.0) << v;

@@ -89,7 +89,7 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     // wrote.
     EXPECT_NE(page.find("<h2>Run time against error</h2>"), std::string::npos);
     const json tr = Load(out / "tradeoffs" / "tradeoffs.json");
-    ASSERT_EQ(tr["plots"].size(), 3u);
+    ASSERT_EQ(tr["plots"].size(), 4u);
     const json fusion = Load(out / "tradeoffs" / "fusion" / "fusion.json");
     const bool have_peer = !fusion["context"]["peer"].is_null();
     const json& fusion_series = tr["plots"][0]["series"];
@@ -125,14 +125,20 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     }
     EXPECT_EQ(peers, (std::set<std::string>{"OpenCV inpaint Navier-Stokes", "OpenCV inpaint Telea",
                                             "OpenCV FGS normalized convolution"}));
+    // The views: three sizes, then the TV iteration caps and the defaults.
     const json views = Load(out / "tradeoffs" / "views.json");
-    ASSERT_EQ(views.size(), 3u);
-    EXPECT_EQ(views[0]["size"], "48x28");
-    EXPECT_EQ(views[2]["size"], "192x108");
+    ASSERT_EQ(views.size(), 9u);
+    EXPECT_EQ(views[0]["point"], "48x28");
+    EXPECT_EQ(views[2]["point"], "192x108");
+    EXPECT_EQ(views[3]["point"], "10 it");
+    EXPECT_EQ(views[8]["point"], "default");
     for (const json& v : views) {
         EXPECT_EQ(v["frames"].get<int>(), 4) << v;  // every output frame of the 12-frame scene
         EXPECT_GT(v["psnr_db_median"].get<double>(), 15.0) << v;
     }
+    // The defaults are the full-size point's run (the same options, the same frames).
+    EXPECT_DOUBLE_EQ(views[8]["psnr_db_median"].get<double>(),
+                     views[1]["psnr_db_median"].get<double>());
 
     // A second run into the same folder is refused and changes nothing; --overwrite runs.
     const auto before = fs::last_write_time(out / "demo.json");
