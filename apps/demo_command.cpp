@@ -167,11 +167,22 @@ json FusionPlot(const json& bench) {
     }
     json series = json::array();
     for (auto& [name, s] : by_engine) series.push_back(s);
+    // Ratios to the peer at each voxel size: machine speed cancels out of them.
+    json ratios = json::array();
+    for (const json& r : bench.at("rows")) {
+        if (r["engine"] != "vantage" || !r["speedup_vs_open3d_legacy"].is_number()) continue;
+        std::ostringstream label;
+        label << r["voxel_size_m"].get<double>() * 100 << " cm";
+        ratios.push_back({{"what", "Open3D ScalableTSDFVolume ms / vantage ms"},
+                          {"point", label.str()},
+                          {"value", r["speedup_vs_open3d_legacy"]}});
+    }
     return {{"title", "Fusion: time per depth frame against mesh accuracy (voxel size sweep)"},
             {"x_label", "integrate ms per depth frame"},
             {"y_label", "median mesh error, mm"},
             {"log_x", true},
-            {"series", series}};
+            {"series", series},
+            {"ratios", ratios}};
 }
 
 /// The restoration curves: the Huber solver's iteration-cap and gap-tolerance sweeps and
@@ -211,11 +222,32 @@ json RestorePlot(const json& t) {
     title << "Depth restoration: run time against RMSE in the holes ("
           << t["case"].get<std::string>() << ", "
           << std::lround(100 * t["hole_fraction"].get<double>()) << " % holes)";
-    return {{"title", title.str()},
-            {"x_label", "ms per image"},
-            {"y_label", "RMSE in the holes, mm"},
-            {"log_x", true},
-            {"series", series}};
+    // Ratios to the best peer (lowest RMSE): the product's default against it.
+    json ratios = json::array();
+    const json* best = nullptr;
+    const json* ours = nullptr;
+    for (const json& m : t.at("methods")) {
+        const std::string name = m["method"].get<std::string>();
+        if (name == "huber") ours = &m;
+        if ((name.rfind("cv_", 0) == 0 || name.rfind("fgs", 0) == 0) &&
+            (best == nullptr || m["rmse_mm"].get<double>() < (*best)["rmse_mm"].get<double>())) {
+            best = &m;
+        }
+    }
+    if (best != nullptr && ours != nullptr) {
+        const std::string peer = (*best)["method"].get<std::string>();
+        ratios.push_back(
+            {{"what", "vantage huber RMSE / best peer RMSE"},
+             {"point", peer},
+             {"value", (*ours)["rmse_mm"].get<double>() / (*best)["rmse_mm"].get<double>()}});
+        ratios.push_back(
+            {{"what", "vantage huber ms / best peer ms"},
+             {"point", peer},
+             {"value", (*ours)["median_ms"].get<double>() / (*best)["median_ms"].get<double>()}});
+    }
+    return {
+        {"title", title.str()}, {"x_label", "ms per image"}, {"y_label", "RMSE in the holes, mm"},
+        {"log_x", true},        {"series", series},          {"ratios", ratios}};
 }
 
 /// A depth map of the single-frame protocol with its colour frame and camera.

@@ -572,6 +572,17 @@ json RunReport(const ReportArgs& a) {
             }
             body << "</table>";
             ++tables;
+            const json ratios = plot.value("ratios", json::array());
+            if (ratios.is_array() && !ratios.empty()) {
+                body << "<table><tr><th>ratio</th><th>at</th><th>value</th></tr>";
+                for (const json& r : ratios) {
+                    body << "<tr><td>" << Escape(r.value("what", std::string())) << "</td><td>"
+                         << Escape(r.value("point", std::string())) << "</td><td>"
+                         << Num(r.value("value", json()), 3) << "</td></tr>";
+                }
+                body << "</table>";
+                ++tables;
+            }
         }
         for (const json& n : tr->value("notes", json::array())) {
             if (n.is_string()) body << "<p class=\"na\">" << Escape(n.get<std::string>()) << "</p>";

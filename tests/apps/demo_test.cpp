@@ -5,6 +5,7 @@
 // demo on real data is in demo_realdata_test.cpp).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -126,6 +127,16 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     EXPECT_EQ(peers, (std::set<std::string>{"OpenCV inpaint Navier-Stokes", "OpenCV inpaint Telea",
                                             "OpenCV FGS normalized convolution"}));
     // The views: three sizes, then the TV iteration caps and the defaults.
+    // The ratio to the best peer is the methods' own numbers.
+    double best = 1e300, ours = 0;
+    for (const json& m : restore["methods"]) {
+        const std::string name = m["method"].get<std::string>();
+        if (name == "huber") ours = m["rmse_mm"].get<double>();
+        if (name.rfind("cv_", 0) == 0 || name.rfind("fgs", 0) == 0)
+            best = std::min(best, m["rmse_mm"].get<double>());
+    }
+    ASSERT_FALSE(tr["plots"][1]["ratios"].empty());
+    EXPECT_DOUBLE_EQ(tr["plots"][1]["ratios"][0]["value"].get<double>(), ours / best);
     const json views = Load(out / "tradeoffs" / "views.json");
     ASSERT_EQ(views.size(), 9u);
     EXPECT_EQ(views[0]["point"], "48x28");
