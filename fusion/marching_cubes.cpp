@@ -15,6 +15,7 @@
 #include <tbb/parallel_for.h>
 
 #include "fusion/mesh.h"
+#include "fusion/packed_color.h"
 
 namespace vantage {
 namespace {
@@ -134,7 +135,7 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
     const CaseTable& cases = Cases();
     const auto& tsdf = volume.tsdf();
     const auto& weight = volume.weight();
-    const openvdb::Vec3SGrid* color = volume.color();
+    const ColorGrid* color = volume.color();
     const float min_w = volume.options().min_weight;
     const float voxel = static_cast<float>(volume.options().voxel_size_m);
 
@@ -146,8 +147,8 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
                       [&](const tbb::blocked_range<std::size_t>& r) {
         auto tacc = tsdf.getConstAccessor();
         auto wacc = weight.getConstAccessor();
-        std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> cacc;
-        if (color) cacc = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(color->getConstAccessor());
+        std::unique_ptr<ColorGrid::ConstAccessor> cacc;
+        if (color) cacc = std::make_unique<ColorGrid::ConstAccessor>(color->getConstAccessor());
         std::array<float, kN * kN * kN> val{};
         std::array<char, kN * kN * kN> ok{};
         for (std::size_t li = r.begin(); li < r.end(); ++li) {
@@ -213,10 +214,9 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
                                     if (cacc) {
                                         const Coord g1 = g0.offsetBy(axis == 0, axis == 1,
                                                                      axis == 2);
-                                        const openvdb::Vec3s a = cacc->getValue(g0);
-                                        const openvdb::Vec3s b = cacc->getValue(g1);
-                                        const openvdb::Vec3s m = a + (b - a) * s;
-                                        vr.bgr = Eigen::Vector3f(m.x(), m.y(), m.z());
+                                        const Eigen::Vector3f a = DecodeColor(cacc->getValue(g0));
+                                        const Eigen::Vector3f b = DecodeColor(cacc->getValue(g1));
+                                        vr.bgr = a + (b - a) * s;
                                     }
                                     lo.vertices.push_back(vr);
                                 }

@@ -41,7 +41,7 @@ using openvdb::Coord;
 using openvdb::Index;
 using FloatTree = openvdb::FloatGrid::TreeType;
 using FloatLeaf = FloatTree::LeafNodeType;
-using ColorLeaf = openvdb::Vec3SGrid::TreeType::LeafNodeType;
+using ColorLeaf = ColorGrid::TreeType::LeafNodeType;
 constexpr int kLeafDim = FloatLeaf::DIM;  // 8
 constexpr int kLeafLog2 = FloatLeaf::LOG2DIM;
 constexpr float kLeafHalf = 0.5f * (kLeafDim - 1);  // half the span of a leaf's voxel centres
@@ -354,6 +354,7 @@ struct KernelContext {
     const unsigned char* color = nullptr;  // BGR8
     std::size_t color_step = 0;
     float dmin = 0, dmax = 0, trunc = 0, max_weight = 0;
+    std::uint64_t frame = 0;  // frames integrated before this one: the colour dither's index
     int axis_a = 2, axis_b = 0, axis_c = 1;  // inner (nearest the viewing direction), outer axes
 };
 
@@ -438,8 +439,10 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
     const float inv_s = 1.f / dZa;  // |dZa| >= voxel / sqrt(3): a is the nearest axis
     // The colour camera: projected only for the voxels that take a colour sample.
     float cU0 = 0, cV0 = 0, cZ0 = 0, cwf = 0, chf = 0;
+    std::uint32_t leaf_dither = 0;
     const Eigen::Matrix3f& Q = ctx.cg.P;
     if constexpr (kColor) {
+        leaf_dither = internal::LeafColorDither(o, ctx.frame);
         cU0 = Q(0, 0) * ox + Q(0, 1) * oy + Q(0, 2) * oz + ctx.cg.p0.x();
         cV0 = Q(1, 0) * ox + Q(1, 1) * oy + Q(1, 2) * oz + ctx.cg.p0.y();
         cZ0 = Q(2, 0) * ox + Q(2, 1) * oy + Q(2, 2) * oz + ctx.cg.p0.z();
@@ -453,8 +456,18 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
     const float max_weight = ctx.max_weight;
     float* const tsdf = task.tsdf->buffer().data();
     float* const weight = task.weight->buffer().data();
-    openvdb::Vec3s* const color = task.color ? task.color->buffer().data() : nullptr;
+    std::int32_t* const color = task.color ? task.color->buffer().data() : nullptr;
     std::uint32_t n_band = 0, n_carved = 0, n_visited = 0;
+    // Colour updates are collected during the walk and applied after it, in a loop of their
+    // own: inside the voxel loop, where every register is taken, the packed update spilled to
+    // the stack at every step. A voxel appears at most once.
+    struct ColorUpdate {
+        std::uint32_t pixel;  // byte offset of the BGR pixel in the colour image
+        float alpha;          // w / (W + w)
+    };
+    std::array<ColorUpdate, kColor ? FloatLeaf::SIZE : 1> color_updates;
+    std::array<std::uint16_t, kColor ? FloatLeaf::SIZE : 1> color_voxels;
+    std::uint32_t n_color = 0;
 
     // One column of voxels along axis a at a time, in two passes: (1) the pixel index and
     // camera depth of all its voxels, branch-free so that the compiler vectorizes it; (2) the
@@ -566,14 +579,12 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
                                 const float cv =
                                     (cV0 + Q(1, b) * fi + Q(1, c) * fj + Q(1, a) * fk) * icz;
                                 if (cu >= 0.f && cv >= 0.f && cu < cwf && cv < chf) {
-                                    const unsigned char* bgr =
-                                        cimg + cstep * static_cast<std::size_t>(cv) +
-                                        3 * static_cast<std::size_t>(cu);
-                                    const float alpha = w / (weight[n] + w);
-                                    openvdb::Vec3s& cn = color[n];
-                                    cn[0] += (static_cast<float>(bgr[0]) - cn[0]) * alpha;
-                                    cn[1] += (static_cast<float>(bgr[1]) - cn[1]) * alpha;
-                                    cn[2] += (static_cast<float>(bgr[2]) - cn[2]) * alpha;
+                                    color_updates[n_color] = {
+                                        static_cast<std::uint32_t>(
+                                            cstep * static_cast<std::size_t>(cv) +
+                                            3 * static_cast<std::size_t>(cu)),
+                                        w / (weight[n] + w)};
+                                    color_voxels[n_color++] = static_cast<std::uint16_t>(n);
                                 }
                             }
                         }
@@ -595,6 +606,14 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
         walk(std::true_type{});
     } else {
         walk(std::false_type{});
+    }
+    if constexpr (kColor) {
+        for (std::uint32_t i = 0; i < n_color; ++i) {
+            const Index n = color_voxels[i];
+            color[n] = internal::FuseColor(color[n], cimg + color_updates[i].pixel,
+                                           color_updates[i].alpha,
+                                           internal::VoxelColorDither(leaf_dither, n));
+        }
     }
     out.band = n_band;
     out.carved = n_carved;
@@ -673,6 +692,12 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
                                                 << " but K is " << color->K.width << "x"
                                                 << color->K.height);
         ValidatePose(color->world_from_cam, "TsdfVolume::Integrate colour pose");
+        // The kernel keeps pixel offsets in 32 bits.
+        VANTAGE_CHECK_ARG(color->image.step[0] * static_cast<std::size_t>(color->image.rows) <=
+                              std::numeric_limits<std::uint32_t>::max(),
+                          "TsdfVolume::Integrate: colour image of "
+                              << color->image.cols << "x" << color->image.rows
+                              << " pixels is over 4 GiB");
     }
     const bool origin_set_now = !origin_set_;
     if (!origin_set_) {
@@ -723,11 +748,11 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     // 3. Serial topology change on all grids (never from several threads).
     auto& tsdf_tree = tsdf_->tree();
     auto& weight_tree = weight_->tree();
-    openvdb::Vec3STree* color_tree = color_ ? &color_->tree() : nullptr;
+    ColorGrid::TreeType* color_tree = color_ ? &color_->tree() : nullptr;
     openvdb::FloatGrid::Accessor tsdf_acc = tsdf_->getAccessor();
     openvdb::FloatGrid::Accessor weight_acc = weight_->getAccessor();
-    std::unique_ptr<openvdb::Vec3SGrid::Accessor> color_acc;
-    if (color_) color_acc = std::make_unique<openvdb::Vec3SGrid::Accessor>(color_->getAccessor());
+    std::unique_ptr<ColorGrid::Accessor> color_acc;
+    if (color_) color_acc = std::make_unique<ColorGrid::Accessor>(color_->getAccessor());
     // Fresh leaves first: tasks [0, n_fresh) are new leaves, the rest existing ones. Fresh
     // leaves hold nothing yet, so they can be fused and dropped again without loss, which is
     // what the memory cap needs.
@@ -781,6 +806,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     ctx.dmax = dmax;
     ctx.trunc = trunc;
     ctx.max_weight = options_.max_weight;
+    ctx.frame = frames_;
     // Inner axis: the volume axis along which the camera depth changes fastest, so that a
     // column crosses the band in the fewest voxels.
     const Eigen::Vector3f rz = g.Rv.row(2).transpose().cwiseAbs();
@@ -808,7 +834,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
                 delete tsdf_tree.root().stealNode<FloatLeaf>(o, tsdf_->background(), false);
                 delete weight_tree.root().stealNode<FloatLeaf>(o, 0.f, false);
                 if (color_tree) {
-                    delete color_tree->root().stealNode<ColorLeaf>(o, openvdb::Vec3s(0.f), false);
+                    delete color_tree->root().stealNode<ColorLeaf>(o, 0, false);
                 }
                 stole = true;
             } else {

@@ -24,6 +24,45 @@ openvdb::math::Transform::Ptr MakeTransform(double voxel, const Eigen::Vector3d&
     return xf;
 }
 
+// The colour grid's encoding, as metadata of the saved grid, so that a later change of
+// packing is detected rather than misread.
+constexpr const char* kColorEncodingKey = "vantage_color_encoding";
+constexpr const char* kColorEncoding = "bgr_10bit_quarter";  // fusion/packed_color.h
+
+/// The saved colour grid as a ColorGrid: Save's own, or a float BGR grid (openvdb::Vec3SGrid,
+/// the format before the packed grid) converted with EncodeColor, tiles and inactive values
+/// included, so the topology stays that of the tsdf grid.
+ColorGrid::Ptr ReadColorGrid(const std::string& path, const openvdb::GridBase::Ptr& grid) {
+    if (auto packed = openvdb::gridPtrCast<ColorGrid>(grid)) {
+        const auto encoding = packed->getMetadata<openvdb::StringMetadata>(kColorEncodingKey);
+        if (!encoding || encoding->value() != kColorEncoding) {
+            throw IoError(path, std::string("colour grid: int32 with encoding '") +
+                                    (encoding ? encoding->value() : std::string("(none)")) +
+                                    "', expected '" + kColorEncoding + "'");
+        }
+        packed->removeMeta(kColorEncodingKey);
+        return packed;
+    }
+    const auto floats = openvdb::gridPtrCast<openvdb::Vec3SGrid>(grid);
+    if (!floats) {
+        throw IoError(path, "colour grid of type " + grid->valueType() +
+                                ", expected int32 (packed BGR) or vec3s (float BGR)");
+    }
+    const auto encode = [](const openvdb::Vec3s& v) {
+        return EncodeColor(Eigen::Vector3f(v.x(), v.y(), v.z()));
+    };
+    const auto& src = floats->tree();
+    auto tree = std::make_shared<ColorGrid::TreeType>(src, encode(src.background()),
+                                                       openvdb::TopologyCopy());
+    auto acc = floats->getConstAccessor();
+    for (auto it = tree->beginValueAll(); it; ++it) {
+        it.setValue(encode(acc.getValue(it.getCoord())));
+    }
+    auto out = ColorGrid::create(tree);
+    out->setName(grid->getName());
+    return out;
+}
+
 }  // namespace
 
 const char* ToString(Weighting w) {
@@ -74,7 +113,7 @@ TsdfVolume::TsdfVolume(const FusionOptions& options) : options_(options) {
     weight_ = openvdb::FloatGrid::create(0.f);
     weight_->setName("weight");
     if (options_.integrate_color) {
-        color_ = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+        color_ = ColorGrid::create(0);
         color_->setName("color");
     }
     SetOrigin(Eigen::Vector3d::Zero());
@@ -119,9 +158,9 @@ VolumeStats TsdfVolume::Stats() const {
 
 std::size_t TsdfVolume::BytesPerLeaf() const {
     using FloatLeaf = openvdb::FloatTree::LeafNodeType;
-    using ColorLeaf = openvdb::Vec3STree::LeafNodeType;
+    using ColorLeaf = ColorGrid::TreeType::LeafNodeType;
     return 2 * sizeof(FloatLeaf) + FloatLeaf::SIZE * sizeof(float) * 2 +
-           (color_ ? sizeof(ColorLeaf) + ColorLeaf::SIZE * sizeof(openvdb::Vec3s) : 0);
+           (color_ ? sizeof(ColorLeaf) + ColorLeaf::SIZE * sizeof(ColorLeaf::ValueType) : 0);
 }
 
 std::size_t TsdfVolume::MaxLeaves() const {
@@ -148,7 +187,11 @@ void TsdfVolume::Save(const std::string& path) const {
     tsdf->insertMeta("vantage_origin_set", openvdb::BoolMetadata(origin_set_));
     tsdf->insertMeta("vantage_frames", openvdb::Int64Metadata(static_cast<int64_t>(frames_)));
     openvdb::GridPtrVec grids{tsdf, weight_};
-    if (color_) grids.push_back(color_);
+    if (color_) {
+        auto color = color_->copyGrid();
+        color->insertMeta(kColorEncodingKey, openvdb::StringMetadata(kColorEncoding));
+        grids.push_back(color);
+    }
     WriteFileAtomicWith(path, [&grids, &path](const std::string& tmp) {
         try {
             openvdb::io::File file(tmp);
@@ -174,13 +217,15 @@ TsdfVolume TsdfVolume::Load(const std::string& path) {
         throw IoError(path, std::string("not a readable .vdb file: ") + e.what());
     }
     openvdb::FloatGrid::Ptr tsdf, weight;
-    openvdb::Vec3SGrid::Ptr color;
+    openvdb::GridBase::Ptr color_base;
     for (const auto& g : *grids) {
         if (g->getName() == "tsdf") tsdf = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
         if (g->getName() == "weight") weight = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
-        if (g->getName() == "color") color = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);
+        if (g->getName() == "color") color_base = g;
     }
     if (!tsdf || !weight) throw IoError(path, "no 'tsdf' and 'weight' float grids");
+    ColorGrid::Ptr color;
+    if (color_base) color = ReadColorGrid(path, color_base);
     FusionOptions o;
     try {
         o.voxel_size_m = tsdf->metaValue<double>("vantage_voxel_size_m");

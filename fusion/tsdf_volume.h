@@ -12,6 +12,7 @@
 #include <openvdb/openvdb.h>
 
 #include "datasets/types.h"
+#include "fusion/packed_color.h"
 
 namespace vantage {
 
@@ -81,7 +82,9 @@ struct VolumeStats {
 /// (OpenVDB's convention); the volume frame is the world translated by -origin(), so that float
 /// kernels never see large coordinates (a scene 10 km from the world origin fuses as well as one
 /// at it). Grids: tsdf (FloatGrid, GRID_LEVEL_SET, background +trunc), weight (FloatGrid,
-/// background 0) and colour (Vec3SGrid, BGR in [0, 255]), always with identical topology.
+/// background 0) and colour (ColorGrid = Int32Grid, BGR in [0, 255] packed by EncodeColor in
+/// steps of kColorStep, background 0 = black; DecodeColor reads it), always with identical
+/// topology: 12 bytes a voxel with colour, 8 without.
 class TsdfVolume {
   public:
     /// @throws vantage::InvalidArgument if options.Validate() does.
@@ -113,8 +116,8 @@ class TsdfVolume {
 
     const openvdb::FloatGrid& tsdf() const { return *tsdf_; }
     const openvdb::FloatGrid& weight() const { return *weight_; }
-    /// nullptr when options().integrate_color is false.
-    const openvdb::Vec3SGrid* color() const { return color_.get(); }
+    /// Packed BGR (DecodeColor); nullptr when options().integrate_color is false.
+    const ColorGrid* color() const { return color_.get(); }
     openvdb::FloatGrid::ConstPtr tsdf_ptr() const { return tsdf_; }
     openvdb::FloatGrid::ConstPtr weight_ptr() const { return weight_; }
 
@@ -131,7 +134,8 @@ class TsdfVolume {
     /// Written to a temporary name and renamed.
     /// @throws vantage::IoError if the file cannot be written.
     void Save(const std::string& path) const;
-    /// Reads a volume written by Save.
+    /// Reads a volume written by Save. A float colour grid (Vec3s, as Save wrote before the
+    /// packed ColorGrid) is converted with EncodeColor, to within kColorStep / 2.
     /// @throws vantage::IoError on a missing file or one that Save did not write.
     static TsdfVolume Load(const std::string& path);
 
@@ -143,7 +147,7 @@ class TsdfVolume {
     bool origin_set_ = false;
     std::size_t frames_ = 0;
     openvdb::FloatGrid::Ptr tsdf_, weight_;
-    openvdb::Vec3SGrid::Ptr color_;
+    ColorGrid::Ptr color_;
     std::shared_ptr<Scratch> scratch_;  // never shared: Clone and Load make their own
 };
 

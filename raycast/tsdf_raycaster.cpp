@@ -11,13 +11,15 @@
 #include <limits>
 #include <optional>
 
+#include "fusion/packed_color.h"
+
 namespace vantage {
 namespace {
 
 using openvdb::Coord;
 using FloatTree = openvdb::FloatGrid::TreeType;
 using FloatLeaf = FloatTree::LeafNodeType;
-using ColorTree = openvdb::Vec3SGrid::TreeType;
+using ColorTree = ColorGrid::TreeType;
 constexpr int kTile = 8;    // pixels per range-map tile edge
 constexpr int kCoarse = 4;  // coarse-pass pixel spacing (divides kTile)
 // Coarse neighbours whose hits differ by at most this many voxels (times the depth in metres,
@@ -604,7 +606,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         }
         if (t.color) {
             const Coord ijk(FloorInt(p.x() + 0.5f), FloorInt(p.y() + 0.5f), FloorInt(p.z() + 0.5f));
-            const openvdb::Vec3s c = t.color->getValue(ijk);
+            const Eigen::Vector3f c = DecodeColor(t.color->getValue(ijk));
             const auto to8 = [](float x) {
                 return static_cast<uchar>(std::clamp(x + 0.5f, 0.f, 255.f));
             };

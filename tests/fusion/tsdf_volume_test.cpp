@@ -6,11 +6,13 @@
 #include <set>
 
 #include <gtest/gtest.h>
+#include <openvdb/io/File.h>
 #include <tbb/global_control.h>
 
 #include "fusion/internal/depth_range.h"
 #include "fusion/internal/tsdf_update.h"
 #include "fusion/mesh.h"
+#include "fusion/packed_color.h"
 #include "tests/support/analytic_scenes.h"
 #include "tests/support/temp_dir.h"
 
@@ -81,6 +83,137 @@ TEST(TsdfUpdate, WeightsAndRunningAverage) {
     EXPECT_FLOAT_EQ(u.tsdf, 0.01f);
     EXPECT_FLOAT_EQ(u.weight, 4.f);
     EXPECT_FLOAT_EQ(internal::FuseVoxel(0.f, 10.f, 0.f, 1.f, 5.f).weight, 5.f);
+}
+
+TEST(PackedColor, EncodeDecodeRoundTripsAtAQuarterLevel) {
+    // Every multiple of kColorStep in [0, 255], 8-bit levels included, is exact in every channel,
+    // and the channels do not bleed into each other.
+    for (std::int32_t q = 0; q <= kColorCodeMax; ++q) {
+        const float v = static_cast<float>(q) * kColorStep;
+        const Eigen::Vector3f bgr(v, 255.f - v, static_cast<float>((q * 7) % 1021) * kColorStep);
+        const std::int32_t p = EncodeColor(bgr);
+        ASSERT_GE(p, 0);
+        ASSERT_EQ(DecodeColor(p), bgr) << q;
+        ASSERT_EQ(ColorCode(p, 0), q);
+    }
+    // Anything else in range comes back to within half a step; out of range is clamped.
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> level(0.f, 255.f);
+    float worst = 0;
+    for (int i = 0; i < 100000; ++i) {
+        const Eigen::Vector3f bgr(level(rng), level(rng), level(rng));
+        worst = std::max(worst, (DecodeColor(EncodeColor(bgr)) - bgr).cwiseAbs().maxCoeff());
+    }
+    EXPECT_LE(worst, 0.5f * kColorStep);
+    EXPECT_GT(worst, 0.45f * kColorStep);  // the claimed precision, not a finer one
+    EXPECT_EQ(DecodeColor(EncodeColor(Eigen::Vector3f(-3.f, 300.f, std::nanf("")))),
+              Eigen::Vector3f(0.f, 255.f, 0.f));
+    EXPECT_EQ(EncodeColor(Eigen::Vector3f::Zero()), 0);  // the grid's background is black
+}
+
+/// The colour of one voxel fused from obs[0], obs[1], ... with weight 1 each, by the packed
+/// update (frames 0, 1, ...) and in float; returns (packed, float) of channel B.
+std::pair<float, float> FuseChannel(const openvdb::Coord& ijk, const std::vector<float>& obs) {
+    std::int32_t packed = 0;
+    float ref = 0.f;
+    const Coord leaf = ijk & ~7;
+    const openvdb::Index offset = openvdb::FloatTree::LeafNodeType::coordToOffset(ijk);
+    for (std::size_t f = 0; f < obs.size(); ++f) {
+        const float alpha = 1.f / static_cast<float>(f + 1);
+        const float x[3] = {obs[f], 0.f, 255.f};
+        const std::uint32_t dither =
+            internal::VoxelColorDither(internal::LeafColorDither(leaf, f), offset);
+        packed = internal::FuseColor(packed, x, alpha, dither);
+        ref += (obs[f] - ref) * alpha;
+    }
+    return {DecodeColor(packed).x(), ref};
+}
+
+TEST(ColorUpdate, AverageOfManyFramesDoesNotStall) {
+    // One frame of 0, then N of 100.3: the mean is 100.3 N / (N + 1). Rounding each update to
+    // the nearest code stalls once an increment falls under half a step (at 97 for 1/4 steps,
+    // 93 for 8-bit codes); the dithered average must stay within two steps of the mean, for
+    // voxels of every seed and for long runs too. The golden-ratio dither leads a colour that
+    // drifts one way for hundreds of frames by up to a third of a step on average (independent
+    // random dither has no such lead, but spreads wider: 1.5 units at worst when simulated here).
+    for (const int n : {200, 2000}) {
+        std::vector<float> obs(static_cast<std::size_t>(n) + 1, 100.3f);
+        obs[0] = 0.f;
+        const double mean = 100.3 * n / (n + 1.0);
+        double sum_err = 0, worst = 0;
+        constexpr int kVoxels = 500;
+        for (int i = 0; i < kVoxels; ++i) {
+            const auto [packed, ref] = FuseChannel(Coord(i, -3 * i, 7), obs);
+            ASSERT_NEAR(ref, mean, 1e-3);
+            sum_err += packed - mean;
+            worst = std::max(worst, std::abs(packed - mean));
+        }
+        EXPECT_LT(worst, 2 * kColorStep) << n;                        // measured 0.45 / 0.25
+        EXPECT_LT(std::abs(sum_err / kVoxels), kColorStep / 2) << n;  // measured +0.08 / +0.05
+    }
+    // The oracle of the failure: nearest rounding at the same precision stalls.
+    float q = 0.f;
+    for (int f = 1; f <= 200; ++f) {
+        q = std::round((q + (100.3f - q) / (f + 1.f)) / kColorStep) * kColorStep;
+    }
+    EXPECT_LE(q, 97.f);
+}
+
+TEST(ColorUpdate, AverageOfNoisyEightBitObservationsStaysNearTheFloatAverage) {
+    std::mt19937 rng(11);
+    std::normal_distribution<float> noise(0.f, 5.f);
+    std::uniform_real_distribution<float> level(20.f, 235.f);
+    double sum_abs = 0, sum = 0;
+    constexpr int kVoxels = 1000;
+    for (int i = 0; i < kVoxels; ++i) {
+        const float mu = level(rng);
+        std::vector<float> obs(100);
+        for (float& x : obs) x = std::clamp(std::round(mu + noise(rng)), 0.f, 255.f);
+        const auto [packed, ref] = FuseChannel(Coord(5 * i, i, -i), obs);
+        sum_abs += std::abs(packed - ref);
+        sum += packed - ref;
+    }
+    EXPECT_LT(sum_abs / kVoxels, 0.5);         // measured 0.33 units
+    EXPECT_LT(std::abs(sum / kVoxels), 0.05);  // unbiased
+}
+
+TEST(ColorUpdate, EightBitAndFloatObservationsAgree) {
+    // The kernel's 8-bit path and the float one the tests above use are the same arithmetic.
+    std::mt19937 rng(9);
+    for (int i = 0; i < 100000; ++i) {
+        const auto p = PackColorCodes(static_cast<std::int32_t>(rng() % 1021),
+                                      static_cast<std::int32_t>(rng() % 1021),
+                                      static_cast<std::int32_t>(rng() % 1021));
+        const unsigned char x8[3] = {static_cast<unsigned char>(rng()),
+                                     static_cast<unsigned char>(rng()),
+                                     static_cast<unsigned char>(rng())};
+        const float xf[3] = {static_cast<float>(x8[0]), static_cast<float>(x8[1]),
+                             static_cast<float>(x8[2])};
+        const float alpha = i % 2 ? 1.f / static_cast<float>(1 + rng() % 5000)
+                                  : static_cast<float>(rng() % 1000 + 1) / 1000.f;
+        const auto dither = static_cast<std::uint32_t>(rng());
+        ASSERT_EQ(internal::FuseColor(p, x8, alpha, dither),
+                  internal::FuseColor(p, xf, alpha, dither));
+    }
+}
+
+TEST(ColorUpdate, AConstantColourStaysExactlyOnItsCode) {
+    std::mt19937 rng(5);
+    for (int v = 0; v <= 255; ++v) {
+        const float x[3] = {static_cast<float>(v), static_cast<float>(255 - v), 128.f};
+        const std::int32_t p = EncodeColor(Eigen::Vector3f(x[0], x[1], x[2]));
+        for (int i = 0; i < 200; ++i) {
+            const float alpha = i == 0 ? 1.f : 1.f / static_cast<float>(1 + rng() % 1000);
+            ASSERT_EQ(internal::FuseColor(p, x, alpha, static_cast<std::uint32_t>(rng())), p) << v;
+        }
+        // The extreme thresholds.
+        ASSERT_EQ(internal::FuseColor(p, x, 0.5f, 0u), p);
+        ASSERT_EQ(internal::FuseColor(p, x, 0.5f, ~0u), p);
+    }
+    // The first observation of a voxel (alpha 1) is the observation, whatever was there.
+    const float x[3] = {12.f, 34.f, 56.f};
+    const std::int32_t before = EncodeColor(Eigen::Vector3f(255, 0, 9));
+    EXPECT_EQ(DecodeColor(internal::FuseColor(before, x, 1.f, ~0u)), Eigen::Vector3f(12, 34, 56));
 }
 
 TEST(TsdfVolume, PlaneSdfWithinHalfAVoxel) {
@@ -295,6 +428,167 @@ TEST(TsdfVolume, SaveLoadRoundTripGivesTheIdenticalMesh) {
     EXPECT_THROW(TsdfVolume::Load(dir.file("junk.vdb")), IoError);
 }
 
+/// Every voxel value of the colour grid, inactive ones included (ijk -> packed).
+std::map<std::tuple<int, int, int>, std::int32_t> DumpColor(const ColorGrid& grid) {
+    std::map<std::tuple<int, int, int>, std::int32_t> out;
+    for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
+        for (auto it = leaf->cbeginValueAll(); it; ++it) {
+            const auto c = it.getCoord();
+            out[{c.x(), c.y(), c.z()}] = *it;
+        }
+    }
+    return out;
+}
+
+/// A colour image of seeded random pixels.
+ColorImage NoiseImage(const PinholeIntrinsics& K, unsigned seed) {
+    std::mt19937 rng(seed);
+    ColorImage img(K.height, K.width);
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 0; u < K.width; ++u) {
+            img(v, u) = cv::Vec3b(static_cast<uchar>(rng()), static_cast<uchar>(rng()),
+                                  static_cast<uchar>(rng()));
+        }
+    }
+    return img;
+}
+
+/// A volume fused with colour from `poses` around the sphere, noise colour per frame.
+TsdfVolume FuseColoredSphere(const FusionOptions& o, int n_poses, int width = 160) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera(width, width * 3 / 4);
+    TsdfVolume v(o);
+    unsigned seed = 1;
+    for (const auto& p : Orbit(scene.spheres[0].centre, 1.0, n_poses)) {
+        ColorFrame col;
+        col.K = K;
+        col.world_from_cam = p;
+        col.image = NoiseImage(K, seed++);
+        v.Integrate(Frame(scene, K, p), &col);
+    }
+    return v;
+}
+
+TEST(TsdfVolume, ColourOfManyFramesApproachesTheMean) {
+    // One black frame, then 200 of one colour from the same pose: every voxel's colour is the
+    // mean c (W - 1) / W of its W observations (all from the same camera), to within the
+    // dither's spread (nearest rounding stalls 2.75 units below it for B = 100, 6.5 with 8-bit
+    // codes).
+    const AnalyticScene scene = WallScene(1.0);
+    const auto K = testing::SmallCamera(64, 48);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, -0.02, 0), Eigen::Vector3d(0.1, 0, 1.0));
+    FusionOptions o = Options();
+    o.integrate_color = true;
+    TsdfVolume vol(o);
+    const DepthFrame f = Frame(scene, K, pose);
+    ColorFrame col;
+    col.K = K;
+    col.world_from_cam = pose;
+    col.image = ColorImage(K.height, K.width, cv::Vec3b(0, 0, 0));
+    vol.Integrate(f, &col);
+    const Eigen::Vector3f c(100.f, 37.f, 251.f);
+    col.image = ColorImage(K.height, K.width, cv::Vec3b(100, 37, 251));
+    for (int i = 0; i < 200; ++i) vol.Integrate(f, &col);
+    auto cacc = vol.color()->getConstAccessor();
+    double worst = 0, sum_err = 0, sum_abs = 0;
+    std::size_t n = 0;
+    for (auto it = vol.weight().cbeginValueOn(); it; ++it) {
+        ASSERT_EQ(*it, 201.f);
+        const Eigen::Vector3f mean = c * (200.f / 201.f);
+        const Eigen::Vector3f err = DecodeColor(cacc.getValue(it.getCoord())) - mean;
+        worst = std::max(worst, static_cast<double>(err.cwiseAbs().maxCoeff()));
+        sum_err += err.sum();
+        sum_abs += err.cwiseAbs().sum();
+        n += 3;
+    }
+    ASSERT_GT(n, 3000u);
+    EXPECT_LT(worst, 3 * kColorStep);                  // measured 0.50
+    EXPECT_LT(sum_abs / n, kColorStep);                // measured 0.12
+    EXPECT_LT(std::abs(sum_err / n), kColorStep / 2);  // measured +0.07
+}
+
+TEST(TsdfVolume, OneAndTwoThreadsGiveIdenticalColours) {
+    auto run = [&](int threads) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        FusionOptions o = Options();
+        o.integrate_color = true;
+        o.weighting = Weighting::kLinearBehind;
+        const TsdfVolume v = FuseColoredSphere(o, 5, 320);
+        return std::make_pair(DumpColor(*v.color()), ExtractMesh(v).colors);
+    };
+    const auto [a, ca] = run(1);
+    const auto [b, cb] = run(2);
+    ASSERT_GT(a.size(), 10000u);
+    EXPECT_TRUE(a == b);
+    ASSERT_FALSE(ca.empty());
+    EXPECT_TRUE(ca == cb);
+}
+
+TEST(TsdfVolume, SaveLoadKeepsTheColourGridAndConvertsTheFloatOne) {
+    testing::TempDir dir;
+    FusionOptions o = Options();
+    o.integrate_color = true;
+    const TsdfVolume vol = FuseColoredSphere(o, 4);
+    const auto codes = DumpColor(*vol.color());
+    vol.Save(dir.file("v.vdb"));
+    EXPECT_TRUE(DumpColor(*TsdfVolume::Load(dir.file("v.vdb")).color()) == codes);
+
+    // The same file with its colour replaced: by float BGR (Vec3s, the earlier format), by int32
+    // codes of an unknown encoding, by a grid of the wrong type.
+    openvdb::GridPtrVecPtr grids;
+    {
+        openvdb::io::File file(dir.file("v.vdb"));
+        file.open();
+        grids = file.getGrids();
+        file.close();
+    }
+    const auto rewrite = [&](const std::string& name, const openvdb::GridBase::Ptr& color) {
+        openvdb::GridPtrVec out;
+        for (const auto& g : *grids) out.push_back(g->getName() == "color" ? color : g);
+        openvdb::io::File file(dir.file(name));
+        file.write(out);
+        file.close();
+        return dir.file(name);
+    };
+    auto floats = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+    floats->setTree(std::make_shared<openvdb::Vec3STree>(vol.color()->tree(), openvdb::Vec3s(0.f),
+                                                         openvdb::TopologyCopy()));
+    for (auto it = floats->tree().beginValueAll(); it; ++it) {
+        const Eigen::Vector3f c = DecodeColor(vol.color()->tree().getValue(it.getCoord()));
+        it.setValue(openvdb::Vec3s(c.x(), c.y(), c.z()));
+    }
+    floats->setName("color");
+    const TsdfVolume old = TsdfVolume::Load(rewrite("float.vdb", floats));
+    EXPECT_TRUE(DumpColor(*old.color()) == codes);  // decoded codes convert back exactly
+    EXPECT_EQ(old.color()->tree().leafCount(), old.tsdf().tree().leafCount());
+    EXPECT_EQ(old.color()->activeVoxelCount(), vol.color()->activeVoxelCount());
+    const TriangleMesh m0 = ExtractMesh(vol), m1 = ExtractMesh(old);
+    ASSERT_FALSE(m0.colors.empty());
+    EXPECT_TRUE(m0.colors == m1.colors);
+
+    auto unknown = vol.color()->deepCopy();
+    EXPECT_THROW(TsdfVolume::Load(rewrite("unknown.vdb", unknown)), IoError);
+    unknown->insertMeta("vantage_color_encoding", openvdb::StringMetadata("rgb565"));
+    EXPECT_THROW(TsdfVolume::Load(rewrite("unknown2.vdb", unknown)), IoError);
+    auto wrong = openvdb::FloatGrid::create(0.f);
+    wrong->setName("color");
+    EXPECT_THROW(TsdfVolume::Load(rewrite("wrong.vdb", wrong)), IoError);
+}
+
+TEST(TsdfVolume, TheColourGridCostsFourBytesAVoxel) {
+    FusionOptions o = Options();
+    const std::size_t without = TsdfVolume(o).BytesPerLeaf();
+    o.integrate_color = true;
+    const TsdfVolume vol = FuseColoredSphere(o, 2);
+    constexpr std::size_t kVoxels = openvdb::FloatTree::LeafNodeType::SIZE;
+    using ColorLeaf = ColorGrid::TreeType::LeafNodeType;
+    EXPECT_EQ(vol.BytesPerLeaf(), without + sizeof(ColorLeaf) + 4 * kVoxels);
+    EXPECT_EQ(vol.BytesPerLeaf(), without * 3 / 2);  // three 4-byte grids of one topology
+    const VolumeStats s = vol.Stats();
+    EXPECT_EQ(s.bytes, vol.tsdf().memUsage() + vol.weight().memUsage() + vol.color()->memUsage());
+    EXPECT_EQ(vol.color()->memUsage(), vol.weight().memUsage());
+}
+
 TEST(DepthRangePyramid, QueriesBoundTheUsableDepthOfEveryRectangle) {
     std::mt19937 rng(7);
     std::uniform_real_distribution<float> depth(0.2f, 5.f), unit(0.f, 1.f);
@@ -487,6 +781,20 @@ TEST(TsdfVolume, BadInputThrowsAndEmptyInputDoesNoHarm) {
     f.world_from_cam.linear() *= 2;
     EXPECT_THROW(vol.Integrate(f), InvalidArgument);
     EXPECT_THROW(vol.SetOrigin(Eigen::Vector3d::Zero()), InvalidArgument);
+
+    // A colour image over 4 GiB (the kernel's pixel offsets are 32-bit): a header over a small
+    // buffer, refused before any pixel is read.
+    FusionOptions with_color = Options();
+    with_color.integrate_color = true;
+    TsdfVolume cvol(with_color);
+    f.world_from_cam = Pose::Identity();
+    f.depth.setTo(1.f);
+    std::vector<cv::Vec3b> pixels(16);
+    ColorFrame huge;
+    huge.K = {30000.f, 30000.f, 20000.f, 20000.f, 40000, 40000};
+    huge.image = ColorImage(40000, 40000, pixels.data());
+    EXPECT_THROW(cvol.Integrate(f, &huge), InvalidArgument);
+    EXPECT_EQ(cvol.frames_integrated(), 0u);
 }
 
 // The memory cap: kError refuses the frame that would cross it and leaves the volume exactly as
