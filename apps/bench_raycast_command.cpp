@@ -48,6 +48,7 @@ struct BenchRaycastArgs {
     int peer_poses = 2;         // poses for the slow OpenVDB intersector
     std::string open3d_peer;    // open3d_fusion_peer; "" = bench/ next to this binary
     bool open3d = true;         // run Open3D's VoxelBlockGrid::RayCast when the peer exists
+    bool only_vantage = false;  // the coarse-to-fine raycaster alone (for profiling)
 };
 
 double MsSince(Clock::time_point t0) {
@@ -227,40 +228,49 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         return j;
     };
     std::vector<DepthImage> reference;  // the raycaster's maps (2 threads, coarse-to-fine)
-    for (const bool c2f : {true, false}) {
-        for (const int threads : {1, 2}) {
-            tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-            TsdfRaycaster caster(volume);
-            RaycastOptions ro;
-            ro.coarse_to_fine = c2f;
-            std::vector<double> ms;
-            std::vector<DepthImage> maps;
-            double steps = 0;
-            for (const std::size_t i : frames) {
-                const Pose pose = *seq.ColorPoseAt(seq.color[i].t);
-                std::vector<double> rep;
-                RaycastImage r;
-                for (int k = 0; k < a.repeats; ++k) {
-                    const auto t0 = Clock::now();
-                    r = caster.Render(K, pose, ro);
-                    rep.push_back(MsSince(t0));
-                }
-                ms.push_back(Median(rep));
-                steps += static_cast<double>(r.march_steps) / (K.width * K.height);
-                maps.push_back(r.depth);
-            }
-            nlohmann::json e = {
-                {"engine", std::string("vantage raycast") + (c2f ? "" : " (no coarse pass)")},
-                {"threads", threads},
-                {"ms_median", Median(ms)},
-                {"ms_p90", Quantile(ms, 0.9)},
-                {"steps_per_pixel", steps / frames.size()}};
-            e.update(accuracy(maps));
-            engines.push_back(e);
-            if (c2f && threads == 2) reference = maps;
-        }
+    struct Variant {
+        const char* suffix;
+        bool coarse_to_fine, leaf_index;
+        int threads;
+    };
+    std::vector<Variant> variants = {{"", true, true, 1}, {"", true, true, 2}};
+    if (!a.only_vantage) {
+        variants.push_back({" (tree probes, no leaf index)", true, false, 2});
+        variants.push_back({" (no coarse pass)", false, true, 1});
+        variants.push_back({" (no coarse pass)", false, true, 2});
     }
-    {  // OSMesa mesh renderer on the marching-cubes mesh.
+    for (const Variant& var : variants) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, var.threads);
+        TsdfRaycaster caster(volume);
+        RaycastOptions ro;
+        ro.coarse_to_fine = var.coarse_to_fine;
+        if (!var.leaf_index) ro.max_leaf_index_cells = 0;
+        std::vector<double> ms;
+        std::vector<DepthImage> maps;
+        double steps = 0;
+        for (const std::size_t i : frames) {
+            const Pose pose = *seq.ColorPoseAt(seq.color[i].t);
+            std::vector<double> rep;
+            RaycastImage r;
+            for (int k = 0; k < a.repeats; ++k) {
+                const auto t0 = Clock::now();
+                r = caster.Render(K, pose, ro);
+                rep.push_back(MsSince(t0));
+            }
+            ms.push_back(Median(rep));
+            steps += static_cast<double>(r.march_steps) / (K.width * K.height);
+            maps.push_back(r.depth);
+        }
+        nlohmann::json e = {{"engine", std::string("vantage raycast") + var.suffix},
+                            {"threads", var.threads},
+                            {"ms_median", Median(ms)},
+                            {"ms_p90", Quantile(ms, 0.9)},
+                            {"steps_per_pixel", steps / frames.size()}};
+        e.update(accuracy(maps));
+        engines.push_back(e);
+        if (var.coarse_to_fine && var.leaf_index && var.threads == 2) reference = maps;
+    }
+    if (!a.only_vantage) {  // OSMesa mesh renderer on the marching-cubes mesh.
         const auto t0 = Clock::now();
         const TriangleMesh mesh = ExtractMesh(volume);
         const double mesh_ms = MsSince(t0);
@@ -303,7 +313,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         e.update(accuracy(maps));
         engines.push_back(e);
     }
-    if (a.peer_poses > 0) {  // OpenVDB's LevelSetRayIntersector (slow: a few poses)
+    // OpenVDB's LevelSetRayIntersector (slow: a few poses).
+    if (a.peer_poses > 0 && !a.only_vantage) {
         std::vector<double> ms;
         std::vector<DepthImage> maps;
         const std::size_t n = std::min<std::size_t>(frames.size(), a.peer_poses);
@@ -324,7 +335,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         engines.push_back(e);
     }
     std::vector<std::string> notes;
-    if (a.open3d) {  // Open3D 0.16 VoxelBlockGrid::RayCast, fused by Open3D from the same frames
+    // Open3D 0.16 VoxelBlockGrid::RayCast, fused by Open3D from the same frames.
+    if (a.open3d && !a.only_vantage) {
         std::string peer = a.open3d_peer;
         if (peer.empty())
             peer = (fs::path(SelfExe()).parent_path() / "bench" / "open3d_fusion_peer").string();
@@ -409,6 +421,8 @@ void RegisterBenchRaycast(CLI::App& bench, CommandSet& set) {
                     "open3d_fusion_peer executable (default: bench/open3d_fusion_peer next to "
                     "this binary, built with -DVANTAGE_WITH_OPEN3D=ON)");
     cmd->add_flag("!--no-open3d", args->open3d, "Skip Open3D's VoxelBlockGrid::RayCast");
+    cmd->add_flag("--only-vantage", args->only_vantage,
+                  "Only vantage's coarse-to-fine raycaster at 1 and 2 threads (for profiling)");
     set.Add(cmd, [args, format, size] {
         ApplyReaderFormat(*format, &args->reader);
         if (!size->empty()) std::tie(args->width, args->height) = ParseImageSize(*size, "--size");

@@ -118,6 +118,108 @@ openvdb::CoordBBox ActiveBox(const FloatLeaf& leaf) {
     return {o.offsetBy(x0, y0, z0), o.offsetBy(x1, y1, z1)};
 }
 
+using FrustumLeaf = TsdfRaycaster::FrustumLeaf;
+
+/// Dense index of the frustum's leaves: one int per 8-voxel cell of their bounding box.
+struct LeafIndex {
+    const FrustumLeaf* leaves = nullptr;
+    const std::int32_t* cells = nullptr;  // (x * ny + y) * nz + z, -1 = no leaf
+    int gx = 0, gy = 0, gz = 0;           // first cell (leaf origin / 8)
+    int nx = 0, ny = 0, nz = 0;
+
+    /// Index of the leaf with origin (ox, oy, oz) (multiples of 8), -1 if none.
+    int Find(int ox, int oy, int oz) const {
+        const unsigned x = static_cast<unsigned>((ox >> 3) - gx),
+                       y = static_cast<unsigned>((oy >> 3) - gy),
+                       z = static_cast<unsigned>((oz >> 3) - gz);
+        if (x >= static_cast<unsigned>(nx) || y >= static_cast<unsigned>(ny) ||
+            z >= static_cast<unsigned>(nz))
+            return -1;
+        return cells[(static_cast<std::size_t>(x) * ny + y) * nz + z];
+    }
+};
+
+/// Ray C + z D (voxels, z = z-depth in m) against box [lo, hi]: the z interval inside it, empty
+/// (z_in > z_out) when the ray misses it.
+inline void ClipRay(const Eigen::Vector3f& C,
+                    const Eigen::Vector3f& D,
+                    const Eigen::Vector3f& lo,
+                    const Eigen::Vector3f& hi,
+                    float* z_in,
+                    float* z_out) {
+    for (int a = 0; a < 3; ++a) {
+        if (D[a] == 0.f) {
+            if (C[a] < lo[a] || C[a] > hi[a]) *z_out = -kInf;
+            continue;
+        }
+        const float inv = 1.f / D[a];
+        const float t0 = (lo[a] - C[a]) * inv, t1 = (hi[a] - C[a]) * inv;
+        *z_in = std::max(*z_in, std::min(t0, t1));
+        *z_out = std::min(*z_out, std::max(t0, t1));
+    }
+}
+
+/// The first z >= z0 at which the ray C + z D (voxels; z = z-depth, m) lies in the observed box of
+/// a leaf of the index, in nearest-voxel terms (voxel i covers [i - 0.5, i + 0.5]): z0 itself
+/// when it already does, else the box entry plus eps; kInf if no box starts before z_end. A 3D
+/// DDA over the index's 8-voxel cells: empty cells cost one array read.
+float SkipEmpty(const LeafIndex& index,
+                const Eigen::Vector3f& C,
+                const Eigen::Vector3f& D,
+                float z0,
+                float z_end,
+                float eps) {
+    // Nearest-voxel space q = p + 0.5: cell k of the index covers q in [8 (g + k), 8 (g + k + 1)).
+    const Eigen::Vector3f Cq = C + Eigen::Vector3f::Constant(0.5f);
+    const int g[3] = {index.gx, index.gy, index.gz}, n[3] = {index.nx, index.ny, index.nz};
+    float z_in = z0, z_out = z_end;
+    ClipRay(Cq, D, Eigen::Vector3f(8.f * g[0], 8.f * g[1], 8.f * g[2]),
+            Eigen::Vector3f(8.f * (g[0] + n[0]), 8.f * (g[1] + n[1]), 8.f * (g[2] + n[2])), &z_in,
+            &z_out);
+    if (!(z_in <= z_out)) return kInf;
+    float z = z_in;
+    int c[3], step[3];
+    float t_next[3], t_delta[3];
+    for (int a = 0; a < 3; ++a) {
+        c[a] = std::clamp(FloorInt((Cq[a] + z * D[a]) * 0.125f) - g[a], 0, n[a] - 1);
+        if (D[a] > 0.f) {
+            step[a] = 1;
+            t_next[a] = (8.f * (g[a] + c[a] + 1) - Cq[a]) / D[a];
+            t_delta[a] = 8.f / D[a];
+        } else if (D[a] < 0.f) {
+            step[a] = -1;
+            t_next[a] = (8.f * (g[a] + c[a]) - Cq[a]) / D[a];
+            t_delta[a] = -8.f / D[a];
+        } else {
+            step[a] = 0;
+            t_next[a] = kInf;
+            t_delta[a] = kInf;
+        }
+    }
+    for (;;) {
+        const int i = index.cells[(static_cast<std::size_t>(c[0]) * n[1] + c[1]) * n[2] + c[2]];
+        if (i >= 0) {
+            const openvdb::CoordBBox& b = index.leaves[i].box;
+            float b_in = -kInf, b_out = kInf;
+            ClipRay(C, D,
+                    Eigen::Vector3f(b.min().x() - 0.5f, b.min().y() - 0.5f, b.min().z() - 0.5f),
+                    Eigen::Vector3f(b.max().x() + 0.5f, b.max().y() + 0.5f, b.max().z() + 0.5f),
+                    &b_in, &b_out);
+            if (b_in <= b_out && b_out >= z0) {
+                if (b_in <= z0) return z0;
+                return std::max(b_in, z) + eps;
+            }
+        }
+        const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2)
+                                            : (t_next[1] < t_next[2] ? 1 : 2);
+        z = t_next[a];
+        if (z > z_out) return kInf;
+        c[a] += step[a];
+        if (c[a] < 0 || c[a] >= n[a]) return kInf;
+        t_next[a] += t_delta[a];
+    }
+}
+
 /// Per-task state of the pixel loop: accessors and the current leaf.
 ///
 /// A voxel counts as observed when its weight exceeds min_weight. Fusion activates exactly the
@@ -126,8 +228,10 @@ openvdb::CoordBBox ActiveBox(const FloatLeaf& leaf) {
 /// traffic of a sample.
 class RayMarcher {
    public:
-    RayMarcher(const TsdfVolume& volume, float min_weight)
-        : tacc_(volume.tsdf().tree()),
+    /// index (optional, outliving the marcher) replaces tree probes by array reads.
+    RayMarcher(const TsdfVolume& volume, float min_weight, const LeafIndex* index)
+        : index_(index),
+          tacc_(volume.tsdf().tree()),
           wacc_(volume.weight().tree()),
           inv_voxel_(static_cast<float>(1.0 / volume.options().voxel_size_m)),
           min_w_(min_weight),
@@ -154,6 +258,7 @@ class RayMarcher {
 
     /// ActiveBox of leaf(), which must be allocated; computed once per cached leaf.
     const openvdb::CoordBBox& LeafActiveBox() {
+        if (index_) return index_->leaves[cur_index_].box;
         CacheEntry& e = cache_[Slot(origin_)];
         if (!e.valid || e.origin != origin_) {  // evicted since: compute it uncached
             scratch_box_ = ActiveBox(*cur_.leaf);
@@ -170,7 +275,7 @@ class RayMarcher {
     /// false when the observed corners carry less than kMinCellWeight of the interpolation
     /// weight. Noisy fusion leaves scattered unobserved voxels inside the band; requiring all 8
     /// corners would turn each into a hole.
-    bool Trilinear(const Eigen::Vector3f& p, float* value) {
+    __attribute__((always_inline)) bool Trilinear(const Eigen::Vector3f& p, float* value) {
         const int x = FloorInt(p.x()), y = FloorInt(p.y()), z = FloorInt(p.z());
         const float fx = p.x() - x, fy = p.y() - y, fz = p.z() - z;
         std::array<float, 8> c;
@@ -274,7 +379,14 @@ class RayMarcher {
 
     /// The leaf at `origin` through a small direct-mapped cache: rays of one task revisit the
     /// same few leaves, and cells straddling leaves would otherwise probe the tree per corner.
-    const LeafRef& Lookup(const Coord& origin) {
+    LeafRef Lookup(const Coord& origin) {
+        if (index_) {
+            const int i = index_->Find(origin.x(), origin.y(), origin.z());
+            last_index_ = i;
+            if (i < 0) return LeafRef{nullptr, nullptr, nullptr};
+            const FrustumLeaf& f = index_->leaves[i];
+            return LeafRef{f.leaf, f.tsdf, f.weight};
+        }
         CacheEntry& e = cache_[Slot(origin)];
         if (!e.valid || e.origin != origin) {
             e.origin = origin;
@@ -299,6 +411,7 @@ class RayMarcher {
             first_ = false;
             origin_ = origin;
             cur_ = Lookup(origin);
+            cur_index_ = last_index_;
         }
         return cur_.leaf != nullptr;
     }
@@ -311,6 +424,8 @@ class RayMarcher {
         openvdb::CoordBBox box;
     };
     static constexpr unsigned kCacheSize = 64;  // a power of two
+    const LeafIndex* index_;
+    int last_index_ = -1, cur_index_ = -1;  // index_ entries of the last and current leaf
     std::array<CacheEntry, kCacheSize> cache_;
     openvdb::tree::ValueAccessor<const FloatTree> tacc_, wacc_;
     const float inv_voxel_, min_w_;
@@ -379,14 +494,17 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
 
     // 1. Leaves in the frustum, found through the tree (nodes outside it are skipped whole).
     const Frustum frustum = MakeFrustum(cam, options.near_m, options.far_m);
-    std::vector<const FloatLeaf*> leaves;
+    std::vector<FrustumLeaf>& leaves = leaves_;
+    leaves.clear();
     const auto& root = volume.tsdf().tree().root();
     const auto node_box = [](const openvdb::CoordBBox& b, Eigen::Vector3f* lo,
                              Eigen::Vector3f* hi) {
-        // Samples of a node's voxels reach one voxel beyond its index box.
-        *lo = Eigen::Vector3f(b.min().x() - 1.f, b.min().y() - 1.f, b.min().z() - 1.f);
-        *hi = Eigen::Vector3f(b.max().x() + 1.f, b.max().y() + 1.f, b.max().z() + 1.f);
+        // Samples reach a voxel beyond a node's index box; normals at a hit, two.
+        *lo = Eigen::Vector3f(b.min().x() - 2.f, b.min().y() - 2.f, b.min().z() - 2.f);
+        *hi = Eigen::Vector3f(b.max().x() + 2.f, b.max().y() + 2.f, b.max().z() + 2.f);
     };
+    const bool use_weight = min_w > 0.f;
+    openvdb::tree::ValueAccessor<const FloatTree> wacc(volume.weight().tree());
     Eigen::Vector3f lo, hi;
     for (auto i5 = root.cbeginChildOn(); i5; ++i5) {
         node_box(i5->getNodeBoundingBox(), &lo, &hi);
@@ -396,12 +514,52 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             if (!frustum.Intersects(lo, hi)) continue;
             for (auto il = i4->cbeginChildOn(); il; ++il) {
                 if (il->isEmpty()) continue;
-                node_box(ActiveBox(*il), &lo, &hi);
-                if (frustum.Intersects(lo, hi)) leaves.push_back(&*il);
+                const openvdb::CoordBBox box = ActiveBox(*il);
+                node_box(box, &lo, &hi);
+                if (!frustum.Intersects(lo, hi)) continue;
+                const float* weight = nullptr;
+                if (use_weight) {
+                    const FloatLeaf* w = wacc.probeConstLeaf(il->origin());
+                    if (w == nullptr) continue;  // shared topology: never
+                    weight = w->buffer().data();
+                }
+                leaves.push_back({&*il, il->buffer().data(), weight, box});
             }
         }
     }
     out.leaves_in_frustum = leaves.size();
+
+    // The dense leaf index over the frustum leaves' bounding box, if small enough.
+    LeafIndex index;
+    if (!leaves.empty()) {
+        Coord cmin(std::numeric_limits<int>::max()), cmax(std::numeric_limits<int>::min());
+        for (const FrustumLeaf& f : leaves) {
+            const Coord c(f.leaf->origin().x() >> 3, f.leaf->origin().y() >> 3,
+                          f.leaf->origin().z() >> 3);
+            cmin.minComponent(c);
+            cmax.maxComponent(c);
+        }
+        const double cells =
+            double(cmax.x() - cmin.x() + 1) * (cmax.y() - cmin.y() + 1) * (cmax.z() - cmin.z() + 1);
+        if (cells <= static_cast<double>(options.max_leaf_index_cells)) {
+            index.gx = cmin.x(), index.gy = cmin.y(), index.gz = cmin.z();
+            index.nx = cmax.x() - cmin.x() + 1;
+            index.ny = cmax.y() - cmin.y() + 1;
+            index.nz = cmax.z() - cmin.z() + 1;
+            leaf_cells_.assign(static_cast<std::size_t>(cells), -1);
+            for (std::size_t i = 0; i < leaves.size(); ++i) {
+                const Coord& o = leaves[i].leaf->origin();
+                leaf_cells_[(static_cast<std::size_t>((o.x() >> 3) - index.gx) * index.ny +
+                             ((o.y() >> 3) - index.gy)) *
+                                index.nz +
+                            ((o.z() >> 3) - index.gz)] = static_cast<std::int32_t>(i);
+            }
+            index.leaves = leaves.data();
+            index.cells = leaf_cells_.data();
+        }
+    }
+    const LeafIndex* index_ptr = index.cells ? &index : nullptr;
+    out.leaf_index = index_ptr != nullptr;
 
     // 2. Range map: per 8x8 tile, the depth range of the leaves that project onto it.
     const int ntx = (K.width + kTile - 1) / kTile, nty = (K.height + kTile - 1) / kTile;
@@ -419,7 +577,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             [&](const tbb::blocked_range<std::size_t>& r) {
                 TileMaps& maps = local.local();
                 for (std::size_t li = r.begin(); li != r.end(); ++li) {
-                    const openvdb::CoordBBox b = ActiveBox(*leaves[li]);
+                    const openvdb::CoordBBox& b = leaves[li].box;
                     float zmin = kInf, zmax = -kInf, umin = kInf, umax = -kInf, vmin = kInf,
                           vmax = -kInf;
                     bool behind = false;
@@ -473,8 +631,11 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     const ColorTree* color_tree = options.color ? &volume.color()->tree() : nullptr;
     tbb::enumerable_thread_specific<std::size_t> hits(0), steps(0);
     struct Task {
-        Task(const TsdfVolume& v, float min_weight, const ColorTree* color_tree)
-            : march(v, min_weight) {
+        Task(const TsdfVolume& v,
+             float min_weight,
+             const LeafIndex* index,
+             const ColorTree* color_tree)
+            : march(v, min_weight, index) {
             if (color_tree) color.emplace(*color_tree);
         }
         RayMarcher march;
@@ -503,6 +664,13 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             bool missing = false;
             if (!t.march.Nearest(p, &val, &missing)) {
                 have_prev = false;
+                if (index_ptr != nullptr) {
+                    const float z_next =
+                        SkipEmpty(*index_ptr, cam.C, D, z, z_hi, 1e-3f * z_per_voxel);
+                    // z_next == z: an unobserved voxel inside a leaf's observed box.
+                    z = z_next > z ? z_next : z + z_per_voxel;
+                    continue;
+                }
                 if (missing) {
                     const Coord origin(FloorInt(p.x() + 0.5f) & ~7, FloorInt(p.y() + 0.5f) & ~7,
                                        FloorInt(p.z() + 0.5f) & ~7);
@@ -626,7 +794,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     };
     if (options.coarse_to_fine) {
         tbb::parallel_for(tbb::blocked_range<int>(0, ncv), [&](const tbb::blocked_range<int>& r) {
-            Task t(volume, min_w, nullptr);
+            Task t(volume, min_w, index_ptr, nullptr);
             for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
                 for (int cu = 0; cu < ncu; ++cu) {
                     float z_lo, z_hi;
@@ -640,7 +808,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         });
     }
     tbb::parallel_for(tbb::blocked_range<int>(0, nty), [&](const tbb::blocked_range<int>& rows) {
-        Task t(volume, min_w, color_tree);
+        Task t(volume, min_w, index_ptr, color_tree);
         const int v_begin = rows.begin() * kTile, v_end = std::min(K.height, rows.end() * kTile);
         for (int v = v_begin; v < v_end; ++v) {
             for (int u = 0; u < K.width; ++u) {

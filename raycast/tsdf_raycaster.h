@@ -3,10 +3,12 @@
 /// Raycasting a TsdfVolume into a pinhole camera: z-depth of the first + to - zero crossing per
 /// pixel, with optional normals and fused colour. Empty space is skipped with the tree: only the
 /// leaves inside the camera's frustum are visited (internal nodes outside it are culled whole),
-/// their projections bound each 8x8 pixel tile's depth range, and inside that range a ray jumps
-/// over missing leaves at leaf size and steps by the stored distance inside allocated ones.
+/// their projections bound each 8x8 pixel tile's depth range, and inside that range a ray crosses
+/// empty space by a DDA over a dense index of those leaves and steps by the stored distance inside
+/// their observed boxes.
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "datasets/types.h"
@@ -31,6 +33,10 @@ struct RaycastOptions {
     /// coarse spacing in front of what the coarse rays see, or where all 4 of them miss. false =
     /// every ray marches from its tile's depth bound.
     bool coarse_to_fine = true;
+    /// Rays cross empty space on a dense index of the frustum's leaves (a 3D DDA over 8-voxel
+    /// cells, one array read per cell) when it has at most this many cells; a larger frustum
+    /// box (a huge map without far_m) probes the tree per leaf instead. 4 bytes per cell.
+    std::size_t max_leaf_index_cells = std::size_t{1} << 22;
 
     /// @throws vantage::InvalidArgument naming the field and its value.
     void Validate() const;
@@ -45,6 +51,7 @@ struct RaycastImage {
     std::size_t leaves_in_frustum = 0;  // leaves whose bounds were projected
     std::size_t tiles_empty = 0;        // 8x8 tiles no leaf projects onto (no ray cast)
     std::size_t march_steps = 0;        // samples taken along all rays
+    bool leaf_index = false;            // empty space crossed on the dense leaf index
     double seconds = 0;                 // wall time
 };
 
@@ -66,8 +73,18 @@ class TsdfRaycaster {
                         const Pose& world_from_cam,
                         const RaycastOptions& options = {});
 
+    /// A leaf of the frustum: its buffers and the index box of its observed voxels.
+    struct FrustumLeaf {
+        const openvdb::FloatGrid::TreeType::LeafNodeType* leaf;
+        const float* tsdf;
+        const float* weight;
+        openvdb::CoordBBox box;
+    };
+
    private:
     const TsdfVolume* volume_;
+    std::vector<FrustumLeaf> leaves_;          // the frustum's leaves of the current render
+    std::vector<std::int32_t> leaf_cells_;     // dense index into leaves_ (-1 = no leaf)
     std::vector<float> tile_near_, tile_far_;  // per-tile depth bounds of the frustum's leaves
     std::vector<float> coarse_;                // hits of the coarse pass, m (0 = miss)
 };

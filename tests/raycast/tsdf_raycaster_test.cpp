@@ -245,6 +245,41 @@ TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
     }
 }
 
+TEST(TsdfRaycaster, DenseLeafIndexAgreesWithTreeProbes) {
+    // The dense leaf index only changes how empty space is crossed (a DDA over 8-voxel cells
+    // instead of one tree probe per missing leaf): both walk the same samples inside the
+    // observed boxes, so they find the same surfaces at the same depths.
+    AnalyticScene scene = SphereOnWall();
+    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
+    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    const auto K = testing::SmallCamera(320, 240);
+    const TsdfVolume volume = Fuse(scene, K, /*color=*/true);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    for (const bool c2f : {true, false}) {
+        RaycastOptions dense, tree;
+        dense.coarse_to_fine = tree.coarse_to_fine = c2f;
+        dense.normals = tree.normals = true;
+        dense.color = tree.color = true;
+        tree.max_leaf_index_cells = 0;  // every frustum is larger: the tree path
+        const RaycastImage a = Raycast(volume, K, pose, dense), b = Raycast(volume, K, pose, tree);
+        EXPECT_TRUE(a.leaf_index);
+        EXPECT_FALSE(b.leaf_index);
+        ASSERT_GT(b.hits, 0.9 * K.width * K.height);
+        std::size_t same = 0, normals_same = 0;
+        for (int v = 0; v < K.height; ++v) {
+            for (int u = 0; u < K.width; ++u) {
+                const float da = a.depth(v, u), db = b.depth(v, u);
+                same += (da > 0) == (db > 0) && std::abs(da - db) <= 1e-3 * kVoxel;
+                normals_same += cv::norm(a.normal_in_cam(v, u) - b.normal_in_cam(v, u)) < 1e-3;
+            }
+        }
+        const double n = static_cast<double>(K.width) * K.height;
+        EXPECT_GE(same, 0.999 * n) << "coarse_to_fine " << c2f;
+        EXPECT_GE(normals_same, 0.999 * n) << "coarse_to_fine " << c2f;
+        EXPECT_LE(a.march_steps, b.march_steps) << "coarse_to_fine " << c2f;
+    }
+}
+
 TEST(TsdfRaycaster, NormalsAndColourOfAFusedWall) {
     AnalyticScene wall;
     wall.planes.push_back({Eigen::Vector3d(0, 0, -1), -2.0});
