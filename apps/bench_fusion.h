@@ -17,7 +17,9 @@ struct BenchFusionArgs {
     int max_frames = 300;  // depth frames per run, 0 = all
     std::string out_dir = "out/bench/fusion";
     bool overwrite = false;
-    std::string peer;  // open3d_fusion_peer; "" = next to this binary
+    std::string peer;  // open3d_fusion_peer; "" = bench/open3d_fusion_peer next to vantage_exe
+    std::string vantage_exe;  // the vantage binary the vantage runs execute; "" = SelfExe(), the
+                              // running one (an in-process caller that is not vantage sets it)
     std::vector<std::string> peer_engines = {"legacy"};
     int peer_threads = 2;            // OMP_NUM_THREADS of the peer
     int repeats = 1;                 // interleaved runs per engine and case, >= 1
@@ -34,8 +36,8 @@ std::string GroundTruthMesh(const std::string& folder);
 /// Runs every engine on every dataset and voxel size; writes OUT/fusion.json and returns it
 /// (context, notes, one row per dataset, voxel size and engine with medians over the repeats,
 /// and every run). The Open3D peer is left out, with a note, when its executable is missing.
-/// @throws vantage::InvalidArgument on bad arguments, vantage::IoError when the built-in scene
-///         or an output cannot be written.
+/// @throws vantage::InvalidArgument on bad arguments (a vantage_exe that is not executable
+///         among them), vantage::IoError when the built-in scene or an output cannot be written.
 nlohmann::json RunBenchFusion(const BenchFusionArgs& args);
 
 /// The Markdown table of RunBenchFusion's rows and its notes.

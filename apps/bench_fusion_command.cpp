@@ -96,8 +96,10 @@ json RunBenchFusion(const BenchFusionArgs& args) {
     for (const auto& e : args.peer_engines) {
         VANTAGE_CHECK_ARG(e == "legacy" || e == "tensor", "--peer-engine '" << e << "'");
     }
-    const std::string self = SelfExe();
+    const std::string self = args.vantage_exe.empty() ? SelfExe() : args.vantage_exe;
     if (self.empty()) throw IoError("/proc/self/exe", "cannot find this binary to run it");
+    VANTAGE_CHECK_ARG(::access(self.c_str(), X_OK) == 0,
+                      "vantage executable " << self << " is not executable");
     std::string peer = args.peer;
     if (peer.empty())
         peer = (fs::path(self).parent_path() / "bench" / "open3d_fusion_peer").string();

@@ -140,6 +140,7 @@ struct MethodRun {
     Score score;
     double median_ms = 0;
     nlohmann::json extra;
+    bool peer = false;  // another library's method (OpenCV's fills), not vantage's
 };
 
 template <typename F>
@@ -220,6 +221,7 @@ std::vector<MethodRun> RunMethods(const Case& c, int runs, bool with_tgv) {
                            [&] { return cv::Mat1f(tgv.RestoreDepth(c.input, g).image); });
         out.push_back(m);
     }
+    const std::size_t first_peer = out.size();
     out.push_back(Time("cv_inpaint_ns", runs, c, [&] { return CvInpaint(c, cv::INPAINT_NS); }));
     out.push_back(
         Time("cv_inpaint_telea", runs, c, [&] { return CvInpaint(c, cv::INPAINT_TELEA); }));
@@ -237,6 +239,7 @@ std::vector<MethodRun> RunMethods(const Case& c, int runs, bool with_tgv) {
         }
     }
     out.push_back(best);
+    for (std::size_t i = first_peer; i < out.size(); ++i) out[i].peer = true;
     return out;
 }
 
@@ -245,7 +248,8 @@ nlohmann::json ToJson(const MethodRun& m) {
                         {"params", m.params},
                         {"rmse_mm", m.score.rmse_m * 1e3},
                         {"mae_mm", m.score.mae_m * 1e3},
-                        {"median_ms", m.median_ms}};
+                        {"median_ms", m.median_ms},
+                        {"peer", m.peer}};
     if (!m.extra.is_null()) j["solver"] = m.extra;
     return j;
 }
@@ -384,7 +388,7 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
         double best_baseline = INFINITY, ours = INFINITY;
         for (const MethodRun& m : runs) {
             jm.push_back(ToJson(m));
-            if (m.method.rfind("cv_", 0) == 0 || m.method.rfind("fgs", 0) == 0) {
+            if (m.peer) {
                 best_baseline = std::min(best_baseline, m.score.rmse_m);
             }
             if (m.method == "huber") ours = m.score.rmse_m;

@@ -83,11 +83,12 @@ struct DemoArgs {
     int depth_width = 0;   // the depth protocols' output size, px; 0 x 0 = the colour
     int depth_height = 0;  // camera's own (the built-in scene's --scene-size)
     std::vector<double> eyes_m = {0.15, 0.20};  // eye distances in front of the screen centre
-    bool tradeoffs = true;    // the run-time-against-error sweeps (DIR/tradeoffs/); the fusion
-                              // sweep runs `vantage reconstruct` children through this process's
-                              // own executable, so callers other than vantage turn it off
+    bool tradeoffs = true;    // the run-time-against-error sweeps (DIR/tradeoffs/)
+    std::string vantage_exe;  // the binary the fusion sweep runs as `vantage reconstruct`
+                              // children ("" = this process's own, which callers other than
+                              // vantage replace with the vantage binary or turn tradeoffs off)
     std::string open3d_peer;  // open3d_fusion_peer for the fusion sweep ("" = bench/ next to
-                              // this binary; missing = vantage only, with a note)
+                              // vantage_exe; missing = vantage only, with a note)
     bool overwrite = false;
     bool quiet = false;            // no progress lines
 };
@@ -103,7 +104,8 @@ struct DemoArgs {
 /// lacks (the views' scores, the restoration and view sweeps; the mesh score and the fusion
 /// sweep unless it ships a ground-truth mesh); demo.json names them under "skipped_stages".
 /// @throws vantage::InvalidArgument on invalid arguments (a dataset path that is not a folder
-///         among them), before anything is written; vantage::IoError as the stages do.
+///         or a vantage_exe that is not executable among them), before anything is written;
+///         vantage::IoError as the stages do.
 nlohmann::json RunDemo(const DemoArgs& args);
 
 /// The report path and headline numbers of RunDemo's JSON, a few lines.

@@ -14,7 +14,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <iomanip>
 #include <iostream>
@@ -30,6 +29,7 @@
 #include "apps/commands.h"
 #include "apps/depth_command.h"
 #include "apps/dibr_command.h"
+#include "apps/intrinsics_json.h"
 #include "apps/process.h"
 #include "apps/reconstruct_command.h"
 #include "apps/restore_command.h"
@@ -44,17 +44,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-PinholeIntrinsics IntrinsicsFromJson(const json& j) {
-    PinholeIntrinsics K;
-    K.fx = j.at("fx").get<double>();
-    K.fy = j.at("fy").get<double>();
-    K.cx = j.at("cx").get<double>();
-    K.cy = j.at("cy").get<double>();
-    K.width = j.at("width").get<int>();
-    K.height = j.at("height").get<int>();
-    return K;
-}
 
 Pose PoseFromJson(const json& rows) {
     Eigen::Matrix4d m;
@@ -206,7 +195,7 @@ json RestorePlot(const json& t) {
     }
     for (const json& m : t.at("methods")) {
         const std::string name = m["method"].get<std::string>();
-        const bool peer = name.rfind("cv_", 0) == 0 || name.rfind("fgs", 0) == 0;
+        const bool peer = m.at("peer").get<bool>();
         const std::string shown = name == "cv_inpaint_ns"      ? "OpenCV inpaint Navier-Stokes"
                                   : name == "cv_inpaint_telea" ? "OpenCV inpaint Telea"
                                   : name == "fgs_normalized_conv"
@@ -229,7 +218,7 @@ json RestorePlot(const json& t) {
     for (const json& m : t.at("methods")) {
         const std::string name = m["method"].get<std::string>();
         if (name == "huber") ours = &m;
-        if ((name.rfind("cv_", 0) == 0 || name.rfind("fgs", 0) == 0) &&
+        if (m.at("peer").get<bool>() &&
             (best == nullptr || m["rmse_mm"].get<double>() < (*best)["rmse_mm"].get<double>())) {
             best = &m;
         }
@@ -260,15 +249,8 @@ struct SingleFrame {
 /// The middle frame that `vantage depth --protocol single` wrote into dir (index.txt,
 /// summary.json, depth/<t>.png), or nothing when there is none.
 std::optional<SingleFrame> MiddleSingleFrame(const fs::path& dir) {
-    std::ifstream idx(dir / "index.txt");
-    std::vector<std::pair<std::string, std::string>> rows;  // colour file, depth file
-    std::string line;
-    while (std::getline(idx, line)) {
-        if (line.empty() || line[0] == '#') continue;
-        std::istringstream is(line);
-        std::string t, rgb, dep;
-        if (is >> t >> rgb >> dep) rows.emplace_back(rgb, dep);
-    }
+    if (!fs::exists(dir / "index.txt")) return std::nullopt;
+    const std::vector<DepthIndexRow> rows = ReadDepthIndex(dir.string());
     const json summary = ReadJsonFile((dir / "summary.json").string());
     if (rows.empty() || !summary.is_object() || !summary.contains("intrinsics"))
         return std::nullopt;
@@ -280,9 +262,9 @@ std::optional<SingleFrame> MiddleSingleFrame(const fs::path& dir) {
     DepthEncoding enc;
     enc.kind = DepthEncoding::Kind::kScaled;
     enc.units_per_m = 1000.0;
-    const auto& [rgb, dep] = rows[rows.size() / 2];
-    f.depth = ReadDepthImage((dir / dep).string(), enc);
-    const ColorImage color = ReadColorImage(rgb);
+    const DepthIndexRow& middle = rows[rows.size() / 2];
+    f.depth = ReadDepthImage((dir / middle.depth_file).string(), enc);
+    const ColorImage color = ReadColorImage(middle.color_file);
     f.color = CropResize::To(color.cols, color.rows, f.depth.cols, f.depth.rows).Apply(color);
     return f;
 }
@@ -311,6 +293,7 @@ json RunTradeoffs(const DemoArgs& args,
         bf.out_dir = (dir / "fusion").string();
         bf.overwrite = true;
         bf.peer = args.open3d_peer;
+        bf.vantage_exe = args.vantage_exe;
         bf.carve = false;
         bf.quiet = true;  // the demo's progress line names the stage
         const json fusion = RunBenchFusion(bf);
@@ -487,6 +470,9 @@ json RunDemo(const DemoArgs& args) {
     for (const double e : args.eyes_m) {
         VANTAGE_CHECK_ARG(std::isfinite(e) && e > 0 && e < 10, "--eyes: distance " << e << " m");
     }
+    VANTAGE_CHECK_ARG(!args.tradeoffs || args.vantage_exe.empty() ||
+                          ::access(args.vantage_exe.c_str(), X_OK) == 0,
+                      "vantage executable " << args.vantage_exe << " is not executable");
     // The held-out views render each output frame into the one two earlier: three depth frames
     // at least. A dataset is opened here, before anything is written, so that a wrong path
     // leaves no output folder behind.

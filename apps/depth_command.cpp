@@ -6,7 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <map>
@@ -147,7 +149,47 @@ nlohmann::json RunOne(const Sequence& seq,
     return j;
 }
 
+/// s without leading and trailing blanks (spaces, tabs, carriage returns).
+std::string TrimBlanks(const std::string& s) {
+    const std::size_t b = s.find_first_not_of(" \t\r");
+    return b == std::string::npos ? std::string()
+                                  : s.substr(b, s.find_last_not_of(" \t\r") + 1 - b);
+}
+
 }  // namespace
+
+std::vector<DepthIndexRow> ReadDepthIndex(const std::string& dir) {
+    const std::string path = (fs::path(dir) / "index.txt").string();
+    std::ifstream in(path);
+    if (!in) throw IoError(path, "cannot open the depth index");
+    std::vector<DepthIndexRow> rows;
+    std::string line;
+    for (int n = 1; std::getline(in, line); ++n) {
+        const std::string body = TrimBlanks(line);
+        if (body.empty() || body[0] == '#') continue;
+        // The first and the last word; the colour file is what lies between, blanks and all.
+        const std::size_t t_end = body.find_first_of(" \t");
+        const std::size_t depth_begin = body.find_last_of(" \t");
+        DepthIndexRow row;
+        if (t_end != std::string::npos) {
+            row.t = body.substr(0, t_end);
+            row.color_file = TrimBlanks(body.substr(t_end, depth_begin - t_end));
+            row.depth_file = body.substr(depth_begin + 1);
+        }
+        if (row.color_file.empty()) {
+            throw IoError(path, n,
+                          "expected 'timestamp colour_file depth_file', got '" + body + "'");
+        }
+        char* end = nullptr;
+        std::strtod(row.t.c_str(), &end);
+        if (end != row.t.c_str() + row.t.size()) {
+            throw IoError(path, n, "timestamp '" + row.t + "' is not a number");
+        }
+        rows.push_back(std::move(row));
+    }
+    if (in.bad()) throw IoError(path, "read error");
+    return rows;
+}
 
 DepthErrorStats CompareDepth(const DepthImage& depth, const DepthImage& gt) {
     VANTAGE_CHECK_ARG(depth.size() == gt.size(), "depth " << depth.cols << "x" << depth.rows

@@ -42,6 +42,20 @@ DepthErrorStats CompareDepth(const DepthImage& depth, const DepthImage& gt);
 /// @throws vantage::IoError on unreadable data or existing outputs without overwrite.
 nlohmann::json RunDepth(const DepthArgs& args);
 
+/// One row of a depth folder's index.txt.
+struct DepthIndexRow {
+    std::string t;           // the colour frame's timestamp as written (seconds, the map's stem)
+    std::string color_file;  // the colour frame's file, as the dataset names it
+    std::string depth_file;  // the depth map, relative to the folder (depth/<t>.png)
+};
+
+/// The rows of dir/index.txt as RunDepth writes it, in file order: one "t colour_file
+/// depth_file" per line (the colour file may hold blanks: the fields are the first word, the
+/// last word and what lies between); blank lines and lines starting with '#' are skipped.
+/// @throws vantage::IoError if the file cannot be opened, or on a malformed line (fewer than
+///         three fields, or a timestamp that is not a number; the message names file and line).
+std::vector<DepthIndexRow> ReadDepthIndex(const std::string& dir);
+
 /// One line per protocol: frames, completeness, accuracy, ms per frame.
 std::string FormatDepth(const nlohmann::json& result);
 

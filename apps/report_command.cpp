@@ -22,6 +22,7 @@
 
 #include "apps/cli.h"
 #include "apps/commands.h"
+#include "apps/depth_command.h"
 #include "datasets/image_io.h"
 
 namespace vantage::apps {
@@ -396,18 +397,13 @@ json RunReport(const ReportArgs& a) {
             ++plots;
         }
         // A figure row: the middle output frame of every protocol, with its colour and GT.
-        std::ifstream idx(run / "depth" / protocols.front() / "index.txt");
-        std::vector<std::pair<std::string, std::string>> rows;  // t, colour file
-        std::string line;
-        while (std::getline(idx, line)) {
-            if (line.empty() || line[0] == '#') continue;
-            std::istringstream is(line);
-            std::string t, rgb, dep;
-            is >> t >> rgb >> dep;
-            rows.emplace_back(t, rgb);
-        }
+        const fs::path first = run / "depth" / protocols.front();
+        const std::vector<DepthIndexRow> rows = fs::exists(first / "index.txt")
+                                                    ? ReadDepthIndex(first.string())
+                                                    : std::vector<DepthIndexRow>();
         if (!rows.empty()) {
-            const auto& [t, rgb] = rows[rows.size() / 2];
+            const std::string& t = rows[rows.size() / 2].t;
+            const std::string& rgb = rows[rows.size() / 2].color_file;
             body << "<h3>Frame " << Escape(t) << "</h3><div>";
             if (fs::exists(rgb)) {
                 body << ImgTag(ReadColorImage(rgb), "colour");

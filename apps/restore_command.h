@@ -73,8 +73,9 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args);
 /// `vantage bench restore` punches them (the built-in scene's sensor model plus blobs, from
 /// seed): every method and baseline once ("methods": huber, tv, huber_unweighted,
 /// cv_inpaint_ns, cv_inpaint_telea, fgs_normalized_conv with its best parameters; RMSE / MAE
-/// against the reference in the holes where it is valid, mm, median ms over runs) and the Huber
-/// solver's iteration-cap and gap-tolerance sweeps ("sweep").
+/// against the reference in the holes where it is valid, mm, median ms over runs; "peer" true
+/// for OpenCV's methods, the baselines) and the Huber solver's iteration-cap and gap-tolerance
+/// sweeps ("sweep").
 /// @throws vantage::InvalidArgument if runs < 1, hole_fraction is outside (0, 0.5] or the
 ///         sizes of depth, colour and K differ.
 nlohmann::json RunRestoreTradeoff(const DepthImage& reference,

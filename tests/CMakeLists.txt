@@ -29,7 +29,7 @@ vantage_add_test(NAME fusion_test
 
 vantage_add_test(NAME apps_test
   SRCS apps/cli_test.cpp apps/output_safety_test.cpp apps/config_test.cpp apps/demo_test.cpp
-    apps/report_test.cpp
+    apps/report_test.cpp apps/depth_index_test.cpp apps/bench_test.cpp
   LIBS vantage_cli)
 find_program(VANTAGE_CHROMIUM NAMES chromium chromium-browser)
 target_compile_definitions(apps_test PRIVATE VANTAGE_BINARY="$<TARGET_FILE:vantage>"

@@ -49,6 +49,7 @@
 #include <open3d/utility/Parallel.h>
 #include <opencv2/imgproc.hpp>
 
+#include "apps/intrinsics_json.h"
 #include "datasets/image_io.h"
 #include "datasets/readers.h"
 
@@ -497,13 +498,7 @@ nlohmann::json RunRaycasts(const PeerArgs& args, PeerVolume* volume) {
     } catch (const nlohmann::json::exception& e) {
         throw vantage::IoError(args.raycast_poses, std::string("not JSON: ") + e.what());
     }
-    vantage::PinholeIntrinsics K;
-    K.width = spec.at("width").get<int>();
-    K.height = spec.at("height").get<int>();
-    K.fx = spec.at("fx").get<double>();
-    K.fy = spec.at("fy").get<double>();
-    K.cx = spec.at("cx").get<double>();
-    K.cy = spec.at("cy").get<double>();
+    const vantage::PinholeIntrinsics K = vantage::apps::IntrinsicsFromJson(spec);
     K.Validate();
     namespace fs = std::filesystem;
     const fs::path dir = fs::path(args.out_dir) / "raycast";

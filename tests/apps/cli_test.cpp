@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "apps/commands.h"
+#include "apps/depth_command.h"
 #include "apps/reconstruct_command.h"
 #include "tests/support/cli_run.h"
 #include "tests/support/temp_dir.h"
@@ -152,7 +153,10 @@ TEST(Cli, DepthWritesAlignedMapsIndexAndSummaryPerProtocol) {
         EXPECT_GT(j["completeness"]["mean"].get<double>(), 0.5);
         ASSERT_TRUE(j["accuracy"].is_object());  // the scene has GT depth
         EXPECT_LT(j["accuracy"]["median_abs_m"].get<double>(), 0.03);
-        // index.txt: "t colour_file depth_file", each depth PNG present and 16-bit.
+        // index.txt: "t colour_file depth_file", each depth PNG present and 16-bit; the shared
+        // reader returns the same rows.
+        const std::vector<DepthIndexRow> read = ReadDepthIndex(d);
+        ASSERT_EQ(read.size(), 4u);
         std::ifstream idx(d + "/index.txt");
         std::string line;
         int rows = 0;
@@ -161,6 +165,10 @@ TEST(Cli, DepthWritesAlignedMapsIndexAndSummaryPerProtocol) {
             std::istringstream is(line);
             std::string t, rgb, depth;
             is >> t >> rgb >> depth;
+            ASSERT_LT(static_cast<std::size_t>(rows), read.size()) << line;
+            EXPECT_EQ(read[rows].t, t);
+            EXPECT_EQ(read[rows].color_file, rgb);
+            EXPECT_EQ(read[rows].depth_file, depth);
             EXPECT_TRUE(std::filesystem::exists(rgb)) << rgb;
             const cv::Mat m = cv::imread(d + "/" + depth, cv::IMREAD_UNCHANGED);
             EXPECT_EQ(m.type(), CV_16UC1) << depth;

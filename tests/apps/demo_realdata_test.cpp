@@ -181,7 +181,9 @@ TEST(DemoRealData, ReplicaScoresTheMeshAgainstTheGroundTruthMeshItShipsWith) {
     VANTAGE_REQUIRE_SHARED_DATASET(path, "replica_office0");
     testing::TempDir tmp;
     DemoArgs args = SixFrames(path, tmp.file("run"), 96, 54, 160, 90);
-    args.tradeoffs = false;  // its fusion sweep runs `vantage reconstruct`, not this binary
+    // The sweeps would double the run time; they run on SUN3D above and on the built-in scene,
+    // and the fusion sweep's children on a small scene in bench_test.cpp.
+    args.tradeoffs = false;
     const json j = RunDemo(args);
     const fs::path out(args.out_dir);
     EXPECT_FALSE(j["skipped_stages"].contains("eval mesh"));

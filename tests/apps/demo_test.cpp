@@ -132,8 +132,7 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     for (const json& m : restore["methods"]) {
         const std::string name = m["method"].get<std::string>();
         if (name == "huber") ours = m["rmse_mm"].get<double>();
-        if (name.rfind("cv_", 0) == 0 || name.rfind("fgs", 0) == 0)
-            best = std::min(best, m["rmse_mm"].get<double>());
+        if (m.at("peer").get<bool>()) best = std::min(best, m["rmse_mm"].get<double>());
     }
     ASSERT_FALSE(tr["plots"][1]["ratios"].empty());
     EXPECT_DOUBLE_EQ(tr["plots"][1]["ratios"][0]["value"].get<double>(), ours / best);
