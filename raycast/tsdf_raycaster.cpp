@@ -327,7 +327,9 @@ class RayMarcher {
             }
         }
         // c[i]: bit 2 = x, bit 1 = y, bit 0 = z.
-        if (seen[0] & seen[1] & seen[2] & seen[3] & seen[4] & seen[5] & seen[6] & seen[7]) {
+        unsigned all_seen = 1u;  // branch-free AND of the 8 flags
+        for (int i = 0; i < 8; ++i) all_seen &= static_cast<unsigned>(seen[i]);
+        if (all_seen) {
             *value = Lerp(c, fx, fy, fz) * inv_voxel_;
             return true;
         }
