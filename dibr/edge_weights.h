@@ -28,7 +28,12 @@ struct EdgeWeightOptions {
     float s = 8.f;            // kRational: gradient scale, levels / px, > 0
     float beta = 0.2f;        // kExponential: rate, > 0
     float gamma = 0.8f;       // kExponential: exponent, > 0
-    float min_weight = 0.f;   // lower bound of g, [0, 1]
+    float min_weight = 0.02f;  // lower bound of g, [0, 1]. Both laws saturate across strong
+                               // edges (g ~ 1e-3), so a hole pixel whose colour differs from
+                               // all its neighbours (a thin rim, a small patch) would take the
+                               // side of the largest of several tiny weights, i.e. of colour
+                               // noise; the floor keeps a minimum length cost, so such pixels
+                               // follow the geometry (the shorter cut) instead
     float blur_sigma_px = 0;  // Gaussian pre-smoothing of the colour image, px, >= 0 (0 = none)
 
     /// @throws vantage::InvalidArgument naming the field.

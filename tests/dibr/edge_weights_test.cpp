@@ -13,6 +13,7 @@ TEST(EdgeWeights, OneOnUniformColourLowAcrossAnEdge) {
     for (EdgeWeightKind kind : {EdgeWeightKind::kRational, EdgeWeightKind::kExponential}) {
         EdgeWeightOptions o;
         o.kind = kind;
+        o.min_weight = 0.f;  // the law itself, without the default floor
         const cv::Mat1f g = ComputeEdgeWeights(c, o);
         EXPECT_FLOAT_EQ(g(4, 2), 1.f);
         EXPECT_FLOAT_EQ(g(4, 9), 1.f);
@@ -27,6 +28,24 @@ TEST(EdgeWeights, OneOnUniformColourLowAcrossAnEdge) {
     EXPECT_NEAR(ComputeEdgeWeights(d, o)(1, 1), 1.0 / (1.0 + 192.0 / 64.0), 1e-6);
     o.min_weight = 0.5f;
     EXPECT_FLOAT_EQ(ComputeEdgeWeights(d, o)(1, 1), 0.5f);
+}
+
+TEST(EdgeWeights, DefaultFloorHoldsAcrossStrongEdgesOnly) {
+    // Black | white: the rational law gives 1 / (1 + 255^2 / 64) ~ 9.7e-4 at the edge node.
+    ColorImage c(6, 8, cv::Vec3b(0, 0, 0));
+    for (int y = 0; y < 6; ++y) {
+        for (int x = 4; x < 8; ++x) c(y, x) = cv::Vec3b(255, 255, 255);
+    }
+    c(2, 1) = cv::Vec3b(8, 8, 8);  // a weak edge: 1 / (1 + 64 / 64) = 0.5, above the floor
+    const EdgeWeightOptions o;
+    ASSERT_GT(o.min_weight, 0.f);
+    const cv::Mat1f g = ComputeEdgeWeights(c, o);
+    EXPECT_FLOAT_EQ(g(3, 3), o.min_weight);
+    EXPECT_NEAR(g(2, 0), 0.5f, 1e-6f);
+    EXPECT_FLOAT_EQ(g(4, 5), 1.f);
+    EdgeWeightOptions none = o;
+    none.min_weight = 0.f;
+    EXPECT_NEAR(ComputeEdgeWeights(c, none)(3, 3), 1.0 / (1.0 + 255.0 * 255.0 / 64.0), 1e-7);
 }
 
 TEST(EdgeWeights, OptionsValidated) {

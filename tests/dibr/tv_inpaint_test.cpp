@@ -335,6 +335,50 @@ StepScene MakeStep() {
     return s;
 }
 
+// A 4x4 patch of its own colour C, inside the 1 m object (colour A) and touching the 3 m
+// background (colour B) on one side, loses its depth. C is close to B, so without a floor the
+// largest of the saturated weights (g(C, B) ~ 0.015 against g(C, A) ~ 0.0018) pulls the patch to
+// the background across its one short side; with the default floor every cut around the patch
+// costs the same per unit length and the patch follows its longer border (the geometry).
+TEST(TvInpaint, PatchEnclosedByStrongEdgesFollowsTheShorterCutWithTheWeightFloor) {
+    const int w = 24, h = 16;
+    DepthImage gt(h, w, 3.f);
+    ColorImage color(h, w, cv::Vec3b(255, 255, 255));  // B
+    for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < 10; ++x) {
+            gt(y, x) = 1.f;
+            color(y, x) = cv::Vec3b(0, 0, 0);  // A
+        }
+    }
+    cv::Mat1b hole = cv::Mat1b::zeros(h, w);
+    for (int y = 6; y < 10; ++y) {
+        for (int x = 6; x < 12; ++x) hole(y, x) = 255;
+        for (int x = 6; x < 10; ++x) color(y, x) = cv::Vec3b(190, 190, 190);  // C
+    }
+    DepthImage in = gt.clone();
+    in.setTo(0.f, hole);
+    TvInpainter tv(Tight(0.f));
+    EdgeWeightOptions floor_on;
+    ASSERT_GT(floor_on.min_weight, 0.01f);
+    EdgeWeightOptions floor_off = floor_on;
+    floor_off.min_weight = 0.f;
+    const TvInpaintResult on = tv.RestoreDepth(in, ComputeEdgeWeights(color, floor_on));
+    const TvInpaintResult off = tv.RestoreDepth(in, ComputeEdgeWeights(color, floor_off));
+    ASSERT_TRUE(on.converged);
+    ASSERT_TRUE(off.converged);
+    const cv::Mat1f a = on.image, b = off.image;
+    for (int y = 6; y < 10; ++y) {
+        for (int x = 6; x < 10; ++x) {
+            EXPECT_NEAR(a(y, x), 1.f, 1e-3f) << "floor, (u=" << x << ", v=" << y << ")";
+            EXPECT_NEAR(b(y, x), 3.f, 1e-3f) << "no floor, (u=" << x << ", v=" << y << ")";
+        }
+        for (int x = 10; x < 12; ++x) {  // the background part of the hole stays background
+            EXPECT_NEAR(a(y, x), 3.f, 1e-3f);
+            EXPECT_NEAR(b(y, x), 3.f, 1e-3f);
+        }
+    }
+}
+
 TEST(TvInpaint, StepEdgeFollowsTheColourEdgeWhenWeighted) {
     const StepScene s = MakeStep();
     TvInpainter tv(Tight(0.f));
