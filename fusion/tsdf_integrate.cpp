@@ -17,6 +17,10 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -88,6 +92,15 @@ class LeafSet {
         last_ = key;
         if (2 * (size_ + 1) > slots_.size()) Grow();
         InsertNoGrow(key);
+    }
+    bool Contains(std::uint64_t key) const {
+        const std::size_t mask = slots_.size() - 1;
+        std::size_t i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_);
+        while (slots_[i] != kEmpty) {
+            if (slots_[i] == key) return true;
+            i = (i + 1) & mask;
+        }
+        return false;
     }
     void AppendTo(std::vector<std::uint64_t>& out) const {
         for (const std::uint64_t k : slots_) {
@@ -305,8 +318,11 @@ class BandLeafFinder {
             set_->Insert(PackLeaf(lx0, ly0, lz0));
             return;
         }
-        // The bounding box of an oblique piece holds leaves the piece misses: test each.
-        const Planes planes = Planes::Frustum(g_, a0, a1, b0, b1, zn, zf);
+        // The bounding box of an oblique piece holds leaves the piece misses: test each that is
+        // not named yet (neighbouring pieces mostly name the same leaves), with the planes
+        // built at the first.
+        Planes planes;
+        bool have_planes = false;
         for (int lx = lx0; lx <= lx1; ++lx) {
             const float bx0 = static_cast<float>(std::max(lx * kLeafDim, i0));
             const float bx1 = static_cast<float>(std::min(lx * kLeafDim + kLeafDim - 1, i1));
@@ -317,9 +333,13 @@ class BandLeafFinder {
                     const float bz0 = static_cast<float>(std::max(lz * kLeafDim, k0));
                     const float bz1 =
                         static_cast<float>(std::min(lz * kLeafDim + kLeafDim - 1, k1));
-                    if (planes.MayIntersect(bx0, by0, bz0, bx1, by1, bz1)) {
-                        set_->Insert(PackLeaf(lx, ly, lz));
+                    const std::uint64_t key = PackLeaf(lx, ly, lz);
+                    if (set_->Contains(key)) continue;
+                    if (!have_planes) {
+                        planes = Planes::Frustum(g_, a0, a1, b0, b1, zn, zf);
+                        have_planes = true;
                     }
+                    if (planes.MayIntersect(bx0, by0, bz0, bx1, by1, bz1)) set_->Insert(key);
                 }
             }
         }
@@ -365,6 +385,126 @@ inline float Weight(float sdf, float trunc) {
     } else {
         return internal::ObservationWeight(kWeighting, sdf, trunc);
     }
+}
+
+inline int LowestBit(unsigned m) { return __builtin_ctz(m); }
+
+/// The depth image as the kernel samples it.
+struct ImageSampler {
+    const float* depth;     // DepthRangePyramid::usable(): unusable pixels are -inf
+    std::int32_t sentinel;  // index of an extra -inf pixel
+    int width;
+    float wf, hf;  // width and height as floats
+    float trunc;   // m
+};
+
+/// One column of a leaf: voxels k = 0..7 along the walk's inner axis.
+struct ColumnSamples {
+    alignas(16) float z[kLeafDim];    // camera depth, m
+    alignas(16) float sdf[kLeafDim];  // depth of the voxel's pixel minus z; -inf if unusable
+    unsigned band = 0;                // bit k: k in range and |sdf| <= trunc
+    unsigned front = 0;               // bit k: k in range and sdf > trunc (free space)
+};
+
+/// Projects the voxels k_first..k_last of a column whose homogeneous pixel coordinates are
+/// (colU + dUa k, colV + dVa k, colZ + dZa k) (U / Z and V / Z, truncated, name the pixel) and
+/// samples the depth image there. The same float operations as the scalar expressions, so the
+/// result does not depend on the path. kInside: every voxel of the leaf projects into the
+/// image, so no image test is needed; otherwise voxels behind the camera or outside the image
+/// read the sentinel.
+template <bool kInside>
+inline ColumnSamples SampleColumn(float colU,
+                                  float colV,
+                                  float colZ,
+                                  float dUa,
+                                  float dVa,
+                                  float dZa,
+                                  int k_first,
+                                  int k_last,
+                                  const ImageSampler& im) {
+    ColumnSamples cs;
+    alignas(16) std::int32_t pix[kLeafDim];  // index into im.depth
+#if defined(__SSE2__)
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.f);
+    const __m128 wf = _mm_set1_ps(im.wf), hf = _mm_set1_ps(im.hf);
+    const __m128 wm1 = _mm_set1_ps(im.wf - 1.f), hm1 = _mm_set1_ps(im.hf - 1.f);
+    for (int h = 0; h < 2; ++h) {
+        __m128 ok_mask = zero;  // lanes that project into the image (unused when kInside)
+        const float b = static_cast<float>(4 * h);
+        const __m128 fk = _mm_setr_ps(b, b + 1.f, b + 2.f, b + 3.f);
+        const __m128 Z = _mm_add_ps(_mm_set1_ps(colZ), _mm_mul_ps(_mm_set1_ps(dZa), fk));
+        const __m128 iz = _mm_div_ps(one, Z);
+        __m128 uh = _mm_mul_ps(_mm_add_ps(_mm_set1_ps(colU), _mm_mul_ps(_mm_set1_ps(dUa), fk)), iz);
+        __m128 vh = _mm_mul_ps(_mm_add_ps(_mm_set1_ps(colV), _mm_mul_ps(_mm_set1_ps(dVa), fk)), iz);
+        if constexpr (!kInside) {
+            // NaN fails every comparison.
+            ok_mask =
+                _mm_and_ps(_mm_and_ps(_mm_cmpgt_ps(Z, zero), _mm_cmpge_ps(uh, zero)),
+                           _mm_and_ps(_mm_cmpge_ps(vh, zero),
+                                      _mm_and_ps(_mm_cmplt_ps(uh, wf), _mm_cmplt_ps(vh, hf))));
+            // Clamped (max(x, 0) maps NaN to 0) so that the conversions are defined.
+            uh = _mm_min_ps(_mm_max_ps(uh, zero), wm1);
+            vh = _mm_min_ps(_mm_max_ps(vh, zero), hm1);
+        }
+        _mm_store_ps(cs.z + 4 * h, Z);
+        // The pixel index v W + u in one pmaddwd of the 16-bit pairs (v, u) and (W, 1): both
+        // coordinates are in [0, 2^15) (Integrate checks the image size).
+        __m128i p = _mm_madd_epi16(
+            _mm_or_si128(_mm_cvttps_epi32(vh), _mm_slli_epi32(_mm_cvttps_epi32(uh), 16)),
+            _mm_set1_epi32(im.width | (1 << 16)));
+        if constexpr (!kInside) {
+            const __m128i okm = _mm_castps_si128(ok_mask);
+            p = _mm_or_si128(_mm_and_si128(okm, p),
+                             _mm_andnot_si128(okm, _mm_set1_epi32(im.sentinel)));
+        }
+        _mm_store_si128(reinterpret_cast<__m128i*>(pix + 4 * h), p);
+    }
+#else
+    for (int k = 0; k < kLeafDim; ++k) {
+        const float fk = static_cast<float>(k);
+        const float Z = colZ + dZa * fk;
+        const float iz = 1.f / Z;
+        float uh = (colU + dUa * fk) * iz, vh = (colV + dVa * fk) * iz;
+        bool ok = true;
+        if constexpr (!kInside) {
+            ok = (Z > 0.f) & (uh >= 0.f) & (vh >= 0.f) & (uh < im.wf) & (vh < im.hf);
+            uh = ok ? uh : 0.f;
+            vh = ok ? vh : 0.f;
+        }
+        cs.z[k] = Z;
+        pix[k] = ok ? static_cast<std::int32_t>(vh) * im.width + static_cast<std::int32_t>(uh)
+                    : im.sentinel;
+    }
+#endif
+    const float inf = std::numeric_limits<float>::infinity();
+    alignas(16) float d[kLeafDim];
+    for (int k = 0; k < kLeafDim; ++k) d[k] = -inf;
+    for (int k = k_first; k <= k_last; ++k) d[k] = im.depth[pix[k]];
+    const unsigned range = ((2u << k_last) - 1u) & ~((1u << k_first) - 1u);
+#if defined(__SSE2__)
+    const __m128 trunc = _mm_set1_ps(im.trunc), ntrunc = _mm_set1_ps(-im.trunc);
+    unsigned band = 0, front = 0;
+    for (int h = 0; h < 2; ++h) {
+        const __m128 sdf = _mm_sub_ps(_mm_load_ps(d + 4 * h), _mm_load_ps(cs.z + 4 * h));
+        _mm_store_ps(cs.sdf + 4 * h, sdf);
+        band |= static_cast<unsigned>(_mm_movemask_ps(
+                    _mm_and_ps(_mm_cmpge_ps(sdf, ntrunc), _mm_cmple_ps(sdf, trunc))))
+                << (4 * h);
+        front |= static_cast<unsigned>(_mm_movemask_ps(_mm_cmpgt_ps(sdf, trunc))) << (4 * h);
+    }
+    cs.band = band & range;
+    cs.front = front & range;
+#else
+    for (int k = 0; k < kLeafDim; ++k) {
+        const float sdf = d[k] - cs.z[k];  // never NaN: z is finite, d finite or -inf
+        cs.sdf[k] = sdf;
+        if (sdf >= -im.trunc && sdf <= im.trunc) cs.band |= 1u << k;
+        if (sdf > im.trunc) cs.front |= 1u << k;
+    }
+    cs.band &= range;
+    cs.front &= range;
+#endif
+    return cs;
 }
 
 /// Updates one leaf (step 4). kCarve: also update observed voxels in front of the band as free
@@ -449,10 +589,14 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
         cwf = static_cast<float>(ctx.cg.width);
         chf = static_cast<float>(ctx.cg.height);
     }
+    // Colour projection coefficients along the walk's axes, out of the matrix (its column
+    // index is not a constant).
+    const float cUa = Q(0, a), cVa = Q(1, a), cZa = Q(2, a);
+    const float cUb = Q(0, b), cVb = Q(1, b), cZb = Q(2, b);
+    const float cUc = Q(0, c), cVc = Q(1, c), cZc = Q(2, c);
     const unsigned char* const cimg = ctx.color;
-    const std::size_t cstep = ctx.color_step;
-    const float* const depth = ctx.pyramid->usable();
-    const std::int32_t sentinel = ctx.pyramid->sentinel();
+    const auto cstep = static_cast<std::uint32_t>(ctx.color_step);  // image < 4 GiB: checked
+    const ImageSampler image{ctx.pyramid->usable(), ctx.pyramid->sentinel(), W, wf, hf, trunc};
     const float max_weight = ctx.max_weight;
     float* const tsdf = task.tsdf->buffer().data();
     float* const weight = task.weight->buffer().data();
@@ -468,18 +612,17 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
     std::array<ColorUpdate, kColor ? FloatLeaf::SIZE : 1> color_updates;
     std::array<std::uint16_t, kColor ? FloatLeaf::SIZE : 1> color_voxels;
     std::uint32_t n_color = 0;
+    // The voxels the band reached, set on the three leaves' value masks at the end.
+    FloatLeaf::NodeMaskType active;
 
-    // One column of voxels along axis a at a time, in two passes: (1) the pixel index and
-    // camera depth of all its voxels, branch-free so that the compiler vectorizes it; (2) the
-    // depth test and update of the voxels whose depth can be in reach. kInside drops the image
-    // tests of pass 1.
+    // One column of voxels along axis a at a time: the k range whose camera depth can be in
+    // reach comes from the sub-block's depth bounds; SampleColumn projects the column (four
+    // voxels per SSE2 step) and samples the depth of the voxels in range, and only the voxels
+    // its bitmasks name are updated. kInside drops the image tests.
     const auto walk = [&](auto inside_tag) {
         constexpr bool kInside = decltype(inside_tag)::value;
         // k ranges with a margin of 1e-3 voxel: the per-voxel test decides, the range only skips.
         constexpr float kKMargin = 1e-3f;
-        const float wm1 = wf - 1.f, hm1 = hf - 1.f;
-        alignas(16) float zk[kLeafDim];
-        alignas(16) std::int32_t pix[kLeafDim];
         // Four sub-blocks of 4x4 columns, each with the depth bounds of its own footprint:
         // tighter than the leaf's on oblique surfaces and near depth edges.
         constexpr int kHalf = kLeafDim / 2;
@@ -523,66 +666,55 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
                     if (k_first > k_last) continue;
                     const float colU = U0 + dUb * fi + dUc * fj;
                     const float colV = V0 + dVb * fi + dVc * fj;
-                    for (int k = 0; k < kLeafDim; ++k) {
-                        const float fk = static_cast<float>(k);
-                        const float Z = colZ + dZa * fk;
-                        const float iz = 1.f / Z;
-                        const float uh = (colU + dUa * fk) * iz, vh = (colV + dVa * fk) * iz;
-                        zk[k] = Z;
-                        if constexpr (kInside) {
-                            pix[k] =
-                                static_cast<std::int32_t>(vh) * W + static_cast<std::int32_t>(uh);
-                        } else {
-                            // Outside the image or behind the camera: the sentinel pixel (-inf).
-                            // max(0, x) first maps NaN to 0, so that the conversions are defined.
-                            const bool ok =
-                                (Z > 0.f) & (uh >= 0.f) & (vh >= 0.f) & (uh < wf) & (vh < hf);
-                            const float uc = std::min(std::max(0.f, uh), wm1);
-                            const float vc = std::min(std::max(0.f, vh), hm1);
-                            const std::int32_t p =
-                                static_cast<std::int32_t>(vc) * W + static_cast<std::int32_t>(uc);
-                            pix[k] = ok ? p : sentinel;
+                    const int n0 = i * sb + j * sc;
+                    n_visited += static_cast<std::uint32_t>(k_last - k_first + 1);
+                    const ColumnSamples cs = SampleColumn<kInside>(colU, colV, colZ, dUa, dVa, dZa,
+                                                                   k_first, k_last, image);
+                    if constexpr (kCarve) {
+                        for (unsigned m = cs.front; m != 0; m &= m - 1) {
+                            const int k = LowestBit(m);
+                            const Index n = static_cast<Index>(n0 + k * sa);
+                            if (!(weight[n] > 0.f)) continue;  // never activate free space
+                            const internal::VoxelUpdate up =
+                                internal::FuseVoxel(tsdf[n], weight[n], trunc, 1.f, max_weight);
+                            tsdf[n] = up.tsdf;
+                            weight[n] = up.weight;
+                            ++n_carved;
                         }
                     }
-                    const int n0 = i * sb + j * sc;
-                    for (int k = k_first; k <= k_last; ++k) {
+                    if (cs.band == 0) continue;
+                    // The colour camera's column, summed in the order of the full expression
+                    // ((c0 + q_b i) + q_c j) + q_a k, so that the sample matches it exactly.
+                    float ccolU = 0, ccolV = 0, ccolZ = 0;
+                    if constexpr (kColor) {
+                        ccolU = cU0 + cUb * fi + cUc * fj;
+                        ccolV = cV0 + cVb * fi + cVc * fj;
+                        ccolZ = cZ0 + cZb * fi + cZc * fj;
+                    }
+                    for (unsigned m = cs.band; m != 0; m &= m - 1) {
+                        const int k = LowestBit(m);
                         const Index n = static_cast<Index>(n0 + k * sa);
-                        const float Z = zk[k];
                         if constexpr (kCarve) {
                             // In front of the band only observed voxels change: skip the others.
-                            if (Z < band_lo && !(weight[n] > 0.f)) continue;
+                            if (cs.z[k] < band_lo && !(weight[n] > 0.f)) continue;
                         }
-                        ++n_visited;
-                        // Unusable pixels (and the sentinel) are -inf: far behind.
-                        const float sdf = depth[pix[k]] - Z;
-                        if (sdf < -trunc) continue;
-                        if (sdf > trunc) {
-                            if constexpr (kCarve) {
-                                if (!(weight[n] > 0.f)) continue;  // never activate free space
-                                const internal::VoxelUpdate up =
-                                    internal::FuseVoxel(tsdf[n], weight[n], trunc, 1.f, max_weight);
-                                tsdf[n] = up.tsdf;
-                                weight[n] = up.weight;
-                                ++n_carved;
-                            }
-                            continue;
-                        }
+                        const float sdf = cs.sdf[k];
                         const float w = Weight<kWeighting>(sdf, trunc);
                         if (!(w > 0.f)) continue;
                         if constexpr (kColor) {
                             const float fk = static_cast<float>(k);
-                            const float cZ = cZ0 + Q(2, b) * fi + Q(2, c) * fj + Q(2, a) * fk;
+                            const float cZ = ccolZ + cZa * fk;
                             if (cZ > 0.f) {
                                 const float icz = 1.f / cZ;
-                                const float cu =
-                                    (cU0 + Q(0, b) * fi + Q(0, c) * fj + Q(0, a) * fk) * icz;
-                                const float cv =
-                                    (cV0 + Q(1, b) * fi + Q(1, c) * fj + Q(1, a) * fk) * icz;
+                                const float cu = (ccolU + cUa * fk) * icz;
+                                const float cv = (ccolV + cVa * fk) * icz;
                                 if (cu >= 0.f && cv >= 0.f && cu < cwf && cv < chf) {
+                                    // In range, so the int32 conversions are exact truncations.
                                     color_updates[n_color] = {
-                                        static_cast<std::uint32_t>(
-                                            cstep * static_cast<std::size_t>(cv) +
-                                            3 * static_cast<std::size_t>(cu)),
+                                        cstep * static_cast<std::uint32_t>(
+                                                    static_cast<std::int32_t>(cv)) +
+                                            3u * static_cast<std::uint32_t>(
+                                                     static_cast<std::int32_t>(cu)),
                                         w / (weight[n] + w)};
                                     color_voxels[n_color++] = static_cast<std::uint16_t>(n);
                                 }
@@ -592,10 +724,7 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
                             internal::FuseVoxel(tsdf[n], weight[n], sdf, w, max_weight);
                         tsdf[n] = up.tsdf;
                         weight[n] = up.weight;
-                        task.tsdf->setValueOn(
-                            n);  // the active bit only: the value is written above
-                        task.weight->setValueOn(n);
-                        if (color) task.color->setValueOn(n);
+                        active.setOn(n);  // the active bit only: the value is written above
                         ++n_band;
                     }
                 }
@@ -606,6 +735,11 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
         walk(std::true_type{});
     } else {
         walk(std::false_type{});
+    }
+    if (n_band > 0) {
+        task.tsdf->getValueMask() |= active;
+        task.weight->getValueMask() |= active;
+        if (task.color) task.color->getValueMask() |= active;
     }
     if constexpr (kColor) {
         for (std::uint32_t i = 0; i < n_color; ++i) {
@@ -682,6 +816,11 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
                       "TsdfVolume::Integrate: depth is " << frame.depth.cols << "x"
                                                          << frame.depth.rows << " but K is "
                                                          << frame.K.width << "x" << frame.K.height);
+    // The kernel forms pixel indices from 16-bit coordinates.
+    VANTAGE_CHECK_ARG(frame.K.width < (1 << 15) && frame.K.height < (1 << 15),
+                      "TsdfVolume::Integrate: depth images are at most 32767 pixels wide and "
+                      "tall, got "
+                          << frame.K.width << "x" << frame.K.height);
     ValidatePose(frame.world_from_cam, "TsdfVolume::Integrate depth pose");
     const bool use_color = color_ && color && !color->image.empty();
     if (use_color) {

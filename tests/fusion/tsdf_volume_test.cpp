@@ -4,6 +4,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <openvdb/io/File.h>
@@ -794,6 +795,20 @@ TEST(TsdfVolume, BadInputThrowsAndEmptyInputDoesNoHarm) {
     huge.K = {30000.f, 30000.f, 20000.f, 20000.f, 40000, 40000};
     huge.image = ColorImage(40000, 40000, pixels.data());
     EXPECT_THROW(cvol.Integrate(f, &huge), InvalidArgument);
+    EXPECT_EQ(cvol.frames_integrated(), 0u);
+
+    // A depth image 2^15 pixels wide (the kernel's pixel coordinates are 16-bit): refused with
+    // the size in the message, before any pixel is read.
+    std::vector<float> depths(16, 1.f);
+    DepthFrame wide;
+    wide.K = {30000.f, 30000.f, 16384.f, 0.f, 1 << 15, 1};
+    wide.depth = DepthImage(1, 1 << 15, depths.data());
+    try {
+        cvol.Integrate(wide);
+        ADD_FAILURE() << "a 32768-pixel-wide depth image was accepted";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("32768x1"), std::string::npos) << e.what();
+    }
     EXPECT_EQ(cvol.frames_integrated(), 0u);
 }
 
