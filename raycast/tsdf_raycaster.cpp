@@ -127,6 +127,11 @@ struct LeafIndex {
     int gx = 0, gy = 0, gz = 0;           // first cell (leaf origin / 8)
     int nx = 0, ny = 0, nz = 0;
 
+    /// Position in cells of the cell (x, y, z), counted from the first; each in [0, n).
+    std::size_t Offset(int x, int y, int z) const {
+        return (static_cast<std::size_t>(x) * ny + y) * nz + z;
+    }
+
     /// Index of the leaf with origin (ox, oy, oz) (multiples of 8), -1 if none.
     int Find(int ox, int oy, int oz) const {
         const unsigned x = static_cast<unsigned>((ox >> 3) - gx),
@@ -135,7 +140,7 @@ struct LeafIndex {
         if (x >= static_cast<unsigned>(nx) || y >= static_cast<unsigned>(ny) ||
             z >= static_cast<unsigned>(nz))
             return -1;
-        return cells[(static_cast<std::size_t>(x) * ny + y) * nz + z];
+        return cells[Offset(x, y, z)];
     }
 };
 
@@ -197,7 +202,7 @@ float SkipEmpty(const LeafIndex& index,
         }
     }
     for (;;) {
-        const int i = index.cells[(static_cast<std::size_t>(c[0]) * n[1] + c[1]) * n[2] + c[2]];
+        const int i = index.cells[index.Offset(c[0], c[1], c[2])];
         if (i >= 0) {
             const openvdb::CoordBBox& b = index.leaves[i].box;
             float b_in = -kInf, b_out = kInf;
@@ -366,6 +371,13 @@ class RayMarcher {
         return use_weight_ ? r.weight[n] > min_w_ : r.leaf->getValueMask().isOn(n);
     }
 
+    /// Entry i of the index (i < 0: no leaf).
+    LeafRef IndexRef(int i) const {
+        if (i < 0) return LeafRef{nullptr, nullptr, nullptr};
+        const FrustumLeaf& f = index_->leaves[i];
+        return LeafRef{f.leaf, f.tsdf, f.weight};
+    }
+
     LeafRef Probe(const Coord& origin) {
         LeafRef r{nullptr, nullptr, nullptr};
         r.leaf = tacc_.probeConstLeaf(origin);
@@ -382,13 +394,7 @@ class RayMarcher {
     /// The leaf at `origin` through a small direct-mapped cache: rays of one task revisit the
     /// same few leaves, and cells straddling leaves would otherwise probe the tree per corner.
     LeafRef Lookup(const Coord& origin) {
-        if (index_) {
-            const int i = index_->Find(origin.x(), origin.y(), origin.z());
-            last_index_ = i;
-            if (i < 0) return LeafRef{nullptr, nullptr, nullptr};
-            const FrustumLeaf& f = index_->leaves[i];
-            return LeafRef{f.leaf, f.tsdf, f.weight};
-        }
+        if (index_) return IndexRef(index_->Find(origin.x(), origin.y(), origin.z()));
         CacheEntry& e = cache_[Slot(origin)];
         if (!e.valid || e.origin != origin) {
             e.origin = origin;
@@ -412,8 +418,12 @@ class RayMarcher {
         if (origin != origin_ || first_) {
             first_ = false;
             origin_ = origin;
-            cur_ = Lookup(origin);
-            cur_index_ = last_index_;
+            if (index_) {
+                cur_index_ = index_->Find(origin.x(), origin.y(), origin.z());
+                cur_ = IndexRef(cur_index_);
+            } else {
+                cur_ = Lookup(origin);
+            }
         }
         return cur_.leaf != nullptr;
     }
@@ -427,7 +437,7 @@ class RayMarcher {
     };
     static constexpr unsigned kCacheSize = 64;  // a power of two
     const LeafIndex* index_;
-    int last_index_ = -1, cur_index_ = -1;  // index_ entries of the last and current leaf
+    int cur_index_ = -1;  // index_ entry of the current leaf
     std::array<CacheEntry, kCacheSize> cache_;
     openvdb::tree::ValueAccessor<const FloatTree> tacc_, wacc_;
     const float inv_voxel_, min_w_;
@@ -551,10 +561,8 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             leaf_cells_.assign(static_cast<std::size_t>(cells), -1);
             for (std::size_t i = 0; i < leaves.size(); ++i) {
                 const Coord& o = leaves[i].leaf->origin();
-                leaf_cells_[(static_cast<std::size_t>((o.x() >> 3) - index.gx) * index.ny +
-                             ((o.y() >> 3) - index.gy)) *
-                                index.nz +
-                            ((o.z() >> 3) - index.gz)] = static_cast<std::int32_t>(i);
+                leaf_cells_[index.Offset((o.x() >> 3) - index.gx, (o.y() >> 3) - index.gy,
+                                         (o.z() >> 3) - index.gz)] = static_cast<std::int32_t>(i);
             }
             index.leaves = leaves.data();
             index.cells = leaf_cells_.data();
