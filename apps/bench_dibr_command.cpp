@@ -2,7 +2,6 @@
 // teddy and cones, view 2 -> 6; sun3d_studyroom into the frame two earlier), baselines in the
 // same run.
 
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -18,8 +17,9 @@
 #include <sstream>
 
 #include "apps/cli.h"
-#include "apps/stats.h"
 #include "apps/dibr_command.h"
+#include "apps/stats.h"
+#include "apps/view_options.h"
 #include "datasets/image_io.h"
 #include "datasets/resample.h"
 #include "datasets/synthetic.h"
@@ -106,7 +106,10 @@ nlohmann::json Scores(const ColorImage& img, const ColorImage& ref, const cv::Ma
             {"ssim_holes", Ssim(img, ref, holes)}};
 }
 
-nlohmann::json Middlebury(const std::string& root, const std::string& name, int runs) {
+nlohmann::json Middlebury(const std::string& root,
+                          const std::string& name,
+                          int runs,
+                          const ViewSynthesisOptions& base) {
     const Sequence seq = OpenSequence(root);
     VANTAGE_CHECK_ARG(seq.depth.size() >= 2 && seq.color.size() >= 2, root << ": need views 2, 6");
     const DepthImage depth = seq.ReadDepth(0);
@@ -120,7 +123,7 @@ nlohmann::json Middlebury(const std::string& root, const std::string& name, int 
     DepthImage restored;
     for (const DisocclusionMethod m :
          {DisocclusionMethod::kContourWeighted, DisocclusionMethod::kDepthAware}) {
-        ViewSynthesisOptions o;
+        ViewSynthesisOptions o = base;
         o.disocclusion.method = m;
         ViewSynthesizer synth(o);
         std::vector<double> ms;
@@ -161,7 +164,8 @@ nlohmann::json Middlebury(const std::string& root, const std::string& name, int 
     return j;
 }
 
-nlohmann::json Speed(const Sequence& seq, int width, int height, int runs) {
+nlohmann::json Speed(
+    const Sequence& seq, int width, int height, int runs, const ViewSynthesisOptions& base) {
     nlohmann::json j = {{"size", {width, height}}};
     DepthProtocolOptions dopt;
     dopt.protocol = DepthProtocol::kSingle;
@@ -184,7 +188,7 @@ nlohmann::json Speed(const Sequence& seq, int width, int height, int runs) {
     }
     VANTAGE_CHECK_ARG(!frames.empty(), "no frames for the speed benchmark");
     for (const WarpBackend backend : {WarpBackend::kCpu, WarpBackend::kOsMesa}) {
-        ViewSynthesisOptions o;
+        ViewSynthesisOptions o = base;
         o.warp.backend = backend;
         ViewSynthesizer synth(o);
         std::vector<double> restore, warp, disocc, total, holes;
@@ -216,9 +220,12 @@ nlohmann::json Speed(const Sequence& seq, int width, int height, int runs) {
 
 nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
     VANTAGE_CHECK_ARG(args.runs >= 1, "--runs = " << args.runs);
+    args.synthesis.Validate();
     nlohmann::json j;
     j["context"] = BenchContext();
     j["context"]["runs"] = args.runs;
+    j["context"]["restore_iterations"] = args.synthesis.restore_tv.max_iterations;
+    j["context"]["fill_iterations"] = args.synthesis.disocclusion.depth_tv.max_iterations;
     j["context"]["eye_in_screen_m"] = {0, 0, 0.15};
     // Speed: the built-in scene (sensor model on), single-frame depth, the eye at 15 cm.
     {
@@ -230,7 +237,7 @@ nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
         j["speed"] = nlohmann::json::array();
         for (const auto& [w, h] : {std::pair<int, int>{320, 180}, {640, 480}}) {
             std::cerr << "bench dibr: speed " << w << "x" << h << "\n";
-            j["speed"].push_back(Speed(seq, w, h, args.runs));
+            j["speed"].push_back(Speed(seq, w, h, args.runs, args.synthesis));
         }
     }
     // Quality: Middlebury view 2 -> 6.
@@ -242,7 +249,8 @@ nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
             continue;
         }
         std::cerr << "bench dibr: " << name << "\n";
-        j["middlebury"].push_back(Middlebury((mb / name).string(), name, std::max(1, args.runs / 2)));
+        j["middlebury"].push_back(
+            Middlebury((mb / name).string(), name, std::max(1, args.runs / 2), args.synthesis));
     }
     // sun3d_studyroom: each frame into the pose two frames earlier, three protocols.
     const fs::path sun = fs::path(args.datasets_root) / "sun3d_studyroom";
@@ -256,6 +264,7 @@ nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
             a.dataset = sun.string();
             a.out_dir = tmp.path.string();
             a.depth.protocol = p;
+            a.synthesis = args.synthesis;
             a.target_offset = -2;
             a.max_frames = args.sun3d_frames;
             a.quiet = true;
@@ -317,7 +326,10 @@ void RegisterBenchDibr(CLI::App& bench, CommandSet& set) {
     cmd->add_option("--runs", args->runs, "Timed runs per case (median)")->capture_default_str();
     cmd->add_option("--sun3d-frames", args->sun3d_frames, "sun3d frames per protocol (0 = skip)")
         ->capture_default_str();
-    set.Add(cmd, [args] {
+    auto fill_iterations = std::make_shared<int>(0);
+    AddSolverCapOptions(cmd, &args->synthesis, fill_iterations.get());
+    set.Add(cmd, [args, fill_iterations] {
+        ApplySolverCaps(*fill_iterations, &args->synthesis);
         std::cout << FormatBenchDibr(RunBenchDibr(*args)) << "-> " << args->json_out << "\n";
         return 0;
     });

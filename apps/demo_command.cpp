@@ -34,6 +34,7 @@
 #include "apps/reconstruct_command.h"
 #include "apps/restore_command.h"
 #include "apps/stats.h"
+#include "apps/view_options.h"
 #include "datasets/atomic_file.h"
 #include "datasets/image_io.h"
 #include "datasets/resample.h"
@@ -357,11 +358,12 @@ json RunTradeoffs(const DemoArgs& args,
         if (!exact) d.target_offset = -2;
         const json vj = RunDibr(d);
         const double ms = vj["timing_ms"]["pipeline"]["median"].get<double>();
-        json psnr, ssim;
+        json psnr, ssim, psnr_holes;
         if (exact) {
             const json ev = EvaluateViews(vj, d.out_dir, *seq, *scene);
             psnr = ev["vantage"]["psnr_db_median"];
             ssim = ev["vantage"]["ssim_median"];
+            psnr_holes = ev["vantage"]["psnr_disoccluded_db_median"];
         } else {
             const json q = vj.value("quality", json::object());
             psnr = q.value("psnr_overlap_db_median", json());
@@ -372,7 +374,8 @@ json RunTradeoffs(const DemoArgs& args,
                          {"frames", vj["frames"]},
                          {"dibr_ms_median", ms},
                          {"psnr_db_median", psnr},
-                         {"ssim_median", ssim}});
+                         {"ssim_median", ssim},
+                         {"psnr_disoccluded_db_median", psnr_holes}});
     };
     const std::string quality_title =
         exact ? "PSNR from the eye (15 cm)" : "held-out PSNR (frame i rendered into frame i-2)";
@@ -416,12 +419,29 @@ json RunTradeoffs(const DemoArgs& args,
         }
         view_point(dibr_args("", DepthProtocol::kIntegrated),
                    fs::path("views") / "iterations_default", "default", &by_default, &rows);
+        // The disocclusion solvers' cap alone (restoration at its default), the default's
+        // neighbourhood.
+        json fill_capped = json::array();
+        for (const int cap : {25, 100, 400}) {
+            DibrArgs d = dibr_args("", DepthProtocol::kIntegrated);
+            ApplySolverCaps(cap, &d.synthesis);
+            view_point(d, fs::path("views") / ("fill_iterations_" + std::to_string(cap)),
+                       "fill " + std::to_string(cap) + " it", &fill_capped, &rows);
+        }
+        const DisocclusionOptions fill_defaults;
         plots.push_back(view_plot(
             "TV iterations",
-            json::array({{{"name", "vantage, iteration cap"}, {"peer", false}, {"points", capped}},
-                         {{"name", "vantage, defaults (gap 1e-3, 400 at most)"},
-                          {"peer", false},
-                          {"points", by_default}}})));
+            json::array(
+                {{{"name", "vantage, iteration cap"}, {"peer", false}, {"points", capped}},
+                 {{"name", "vantage, disocclusion cap only"},
+                  {"peer", false},
+                  {"points", fill_capped}},
+                 {{"name", "vantage, defaults (gap 1e-3; restoration " +
+                               std::to_string(ViewSynthesisOptions().restore_tv.max_iterations) +
+                               ", disocclusion " +
+                               std::to_string(fill_defaults.depth_tv.max_iterations) + " at most)"},
+                  {"peer", false},
+                  {"points", by_default}}})));
     }
     WriteTextFileAtomic((dir / "views.json").string(), rows.dump(2) + "\n");
     json j = {{"plots", plots}, {"notes", notes}, {"headline", headline}};

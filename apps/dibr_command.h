@@ -62,6 +62,7 @@ struct BenchDibrArgs {
     std::string json_out = "bench_dibr.json";
     int runs = 7;          // timed repetitions per speed case (median reported), >= 1
     int sun3d_frames = 30;  // colour frames of sun3d_studyroom per protocol (0 = skip it)
+    ViewSynthesisOptions synthesis;  // the options every vantage case starts from
 };
 
 /// Runs the benchmark: end-to-end speed at 320x180 and 640x480 on the built-in scene (per

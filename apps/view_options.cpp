@@ -44,12 +44,31 @@ void AddViewOptions(CLI::App* cmd, DibrArgs* args, ViewFlagText* text) {
     cmd->add_option("--split-threshold", args->synthesis.warp.split_threshold_m,
                     "Absolute split threshold, m")
         ->capture_default_str();
+    AddSolverCapOptions(cmd, &args->synthesis, &text->fill_iterations);
     cmd->add_option("--stride", args->stride, "An output every K-th depth frame")
         ->capture_default_str();
     cmd->add_option("--max-frames", args->max_frames, "Output frames (0 = all)")
         ->capture_default_str();
     cmd->add_flag("--overwrite", args->overwrite, "Replace existing outputs");
     cmd->add_flag("--quiet", args->quiet, "No progress output");
+}
+
+void AddSolverCapOptions(CLI::App* cmd, ViewSynthesisOptions* synthesis, int* fill_iterations) {
+    cmd->add_option("--restore-iterations", synthesis->restore_tv.max_iterations,
+                    "Depth restoration: Huber-TV iterations at most per hole component")
+        ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    cmd->add_option("--fill-iterations", *fill_iterations,
+                    "Disocclusion: TV iterations at most per hole component, depth and colour "
+                    "(default " +
+                        std::to_string(synthesis->disocclusion.depth_tv.max_iterations) + ")")
+        ->check(CLI::PositiveNumber);
+}
+
+void ApplySolverCaps(int fill_iterations, ViewSynthesisOptions* synthesis) {
+    if (fill_iterations <= 0) return;
+    synthesis->disocclusion.depth_tv.max_iterations = fill_iterations;
+    synthesis->disocclusion.color_tv.max_iterations = fill_iterations;
 }
 
 void ApplyViewOptions(const ViewFlagText& text, DibrArgs* args) {
@@ -76,6 +95,7 @@ void ApplyViewOptions(const ViewFlagText& text, DibrArgs* args) {
     args->synthesis.disocclusion.method = ParseDisocclusionMethod(text.method);
     args->synthesis.warp.backend = ParseWarpBackend(text.backend);
     args->synthesis.warp.split_rule = ParseSplitRule(text.split);
+    ApplySolverCaps(text.fill_iterations, &args->synthesis);
 }
 
 }  // namespace vantage::apps

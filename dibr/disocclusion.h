@@ -38,13 +38,23 @@ std::string ToString(DisocclusionMethod method);
 DisocclusionMethod ParseDisocclusionMethod(const std::string& name);
 
 struct DisocclusionOptions {
+    static TvInpaintOptions CappedTv(int max_iterations) {
+        TvInpaintOptions o;
+        o.max_iterations = max_iterations;
+        return o;
+    }
+
     DisocclusionMethod method = DisocclusionMethod::kContourWeighted;
     float contour_weight = 1e-3f;  // g on the foreground edges, [0, 1]
     int contour_dilate_px = 0;     // dilation of the contour (Chebyshev), px, [0, 8]
     float depth_jump_m = 0.2f;     // kDepthAware: foreground test and colour cuts, m, > 0
     bool fill_color = true;        // also fill the colour (false: depth only)
-    TvInpaintOptions depth_tv;     // depth solver (TV by default)
-    TvInpaintOptions color_tv;     // colour solver, values in 8-bit levels
+    // The solvers stop at 50 iterations by default: the holes start from push-pull and the
+    // contour weights decide in the first tens of iterations which side flows in; later ones
+    // only smooth, and cost 4x the time for no better view (dibr/README.md, "Disocclusion: the
+    // iteration cap").
+    TvInpaintOptions depth_tv = CappedTv(50);  // depth solver (TV by default)
+    TvInpaintOptions color_tv = CappedTv(50);  // colour solver, values in 8-bit levels
 
     /// @throws vantage::InvalidArgument naming the field.
     void Validate() const;

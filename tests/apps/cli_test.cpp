@@ -1,17 +1,17 @@
 // The CLI contract: subcommands, exit codes (0 ok, 1 data error, 2 usage error) and messages.
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "apps/commands.h"
 #include "apps/depth_command.h"
 #include "apps/reconstruct_command.h"
+#include "dibr/pipeline.h"
 #include "tests/support/cli_run.h"
 #include "tests/support/temp_dir.h"
 
@@ -98,6 +98,40 @@ TEST(Cli, SynthMovedObjectFlagRecordsTheMove) {
     const auto still = synth_json("");
     EXPECT_FALSE(still["moved_object"].get<bool>());
     EXPECT_TRUE(still["moves"].empty());
+}
+
+TEST(Cli, SolverCapFlagsReachTheViewSynthesis) {
+    testing::TempDir dir;
+    const std::string scene = dir.file("scene");
+    ASSERT_EQ(Vantage("synth --out " + scene + " --frames 4 --size 64x48").code, 0);
+    const std::string common = "dibr " + scene + " --protocol single --max-frames 1 --quiet";
+    const CliRun run =
+        Vantage(common + " --restore-iterations 9 --fill-iterations 7 --out " + dir.file("capped"));
+    ASSERT_EQ(run.code, 0) << run.out;
+    std::ifstream in(dir.file("capped") + "/summary.json");
+    const auto j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["options"]["restore_tv"]["max_iterations"].get<int>(), 9);
+    EXPECT_EQ(j["options"]["disocclusion"]["depth_tv"]["max_iterations"].get<int>(), 7);
+    EXPECT_EQ(j["options"]["disocclusion"]["color_tv"]["max_iterations"].get<int>(), 7);
+    // Without the flags: the library's defaults.
+    ASSERT_EQ(Vantage(common + " --out " + dir.file("default")).code, 0);
+    std::ifstream in_default(dir.file("default") + "/summary.json");
+    const auto d = nlohmann::json::parse(in_default);
+    const ViewSynthesisOptions defaults;
+    EXPECT_EQ(d["options"]["restore_tv"]["max_iterations"].get<int>(),
+              defaults.restore_tv.max_iterations);
+    EXPECT_EQ(d["options"]["disocclusion"]["color_tv"]["max_iterations"].get<int>(),
+              defaults.disocclusion.color_tv.max_iterations);
+    for (const char* bad :
+         {" --fill-iterations 0", " --restore-iterations -3", " --fill-iterations many"}) {
+        const CliRun r = Vantage(common + bad + " --out " + dir.file("bad"));
+        EXPECT_EQ(r.code, 2) << bad;
+        EXPECT_NE(r.out.find(std::string(bad).substr(1, std::string(bad).find(' ', 1) - 1)),
+                  std::string::npos)
+            << r.out;
+    }
+    EXPECT_EQ(Vantage("bench dibr --datasets " + dir.path().string() + " --fill-iterations 0").code,
+              2);
 }
 
 TEST(Cli, ReconstructWritesMeshVolumeAndSummary) {
