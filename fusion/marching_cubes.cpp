@@ -126,6 +126,15 @@ struct LeafOutput {
     std::vector<EdgeKey> triangle_keys;  // 3 per triangle
 };
 
+/// Sorts by edge and keeps the first record of each edge.
+void SortUnique(std::vector<VertexRec>* v) {
+    std::sort(v->begin(), v->end(),
+              [](const VertexRec& a, const VertexRec& b) { return a.key < b.key; });
+    v->erase(std::unique(v->begin(), v->end(),
+                         [](const VertexRec& a, const VertexRec& b) { return a.key == b.key; }),
+             v->end());
+}
+
 constexpr int kN = 9;  // leaf plus one layer of its +x, +y, +z neighbours
 inline int Local(int x, int y, int z) { return (x * kN + y) * kN + z; }
 
@@ -226,21 +235,29 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
                     }
                 }
             }
+            // Up to four cells of the leaf made each vertex: keep one (they are equal, the
+            // edge's lower corner and both values being the same), so that the merge below
+            // holds ~1/3 of the records (the peak of meshing).
+            SortUnique(&lo.vertices);
+            lo.vertices.shrink_to_fit();
+            lo.triangle_keys.shrink_to_fit();
         }
     });
 
-    // Merge: one vertex per cell edge, in a deterministic order.
+    // Merge: one vertex per cell edge, in a deterministic order. Each leaf's records are
+    // released as they are moved.
     std::vector<VertexRec> verts;
-    std::size_t ntri_keys = 0;
+    std::size_t nverts = 0, ntri_keys = 0;
     for (const auto& lo : out) {
-        verts.insert(verts.end(), lo.vertices.begin(), lo.vertices.end());
+        nverts += lo.vertices.size();
         ntri_keys += lo.triangle_keys.size();
     }
-    std::sort(verts.begin(), verts.end(),
-              [](const VertexRec& a, const VertexRec& b) { return a.key < b.key; });
-    verts.erase(std::unique(verts.begin(), verts.end(),
-                            [](const VertexRec& a, const VertexRec& b) { return a.key == b.key; }),
-                verts.end());
+    verts.reserve(nverts);
+    for (auto& lo : out) {
+        verts.insert(verts.end(), lo.vertices.begin(), lo.vertices.end());
+        std::vector<VertexRec>().swap(lo.vertices);
+    }
+    SortUnique(&verts);
 
     TriangleMesh mesh;
     mesh.origin_m = volume.origin_m();
@@ -263,7 +280,7 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
                 [](const VertexRec& a, const EdgeKey& b) { return a.key < b; });
         return static_cast<int>(it - verts.begin());
     };
-    for (const auto& lo : out) {
+    for (auto& lo : out) {
         for (std::size_t i = 0; i + 2 < lo.triangle_keys.size(); i += 3) {
             const Eigen::Vector3i t(index_of(lo.triangle_keys[i]),
                                     index_of(lo.triangle_keys[i + 1]),
@@ -274,6 +291,7 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
             if (n.squaredNorm() == 0.f) continue;
             mesh.triangles.push_back(t);
         }
+        std::vector<EdgeKey>().swap(lo.triangle_keys);
     }
     // Area-weighted vertex normals, pointing to +SDF (the triangle winding's side).
     mesh.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
