@@ -126,7 +126,6 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     }
     EXPECT_EQ(peers, (std::set<std::string>{"OpenCV inpaint Navier-Stokes", "OpenCV inpaint Telea",
                                             "OpenCV FGS normalized convolution"}));
-    // The views: three sizes, then the TV iteration caps and the defaults.
     // The ratio to the best peer is the methods' own numbers.
     double best = 1e300, ours = 0;
     for (const json& m : restore["methods"]) {
@@ -136,15 +135,20 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     }
     ASSERT_FALSE(tr["plots"][1]["ratios"].empty());
     EXPECT_DOUBLE_EQ(tr["plots"][1]["ratios"][0]["value"].get<double>(), ours / best);
+    // The views: three sizes, then the TV iteration caps, the defaults and the disocclusion's
+    // cap alone.
     const json views = Load(out / "tradeoffs" / "views.json");
-    ASSERT_EQ(views.size(), 9u);
+    ASSERT_EQ(views.size(), 12u);
     EXPECT_EQ(views[0]["point"], "48x28");
     EXPECT_EQ(views[2]["point"], "192x108");
     EXPECT_EQ(views[3]["point"], "10 it");
     EXPECT_EQ(views[8]["point"], "default");
+    EXPECT_EQ(views[9]["point"], "fill 25 it");
+    EXPECT_EQ(views[11]["point"], "fill 400 it");
     for (const json& v : views) {
         EXPECT_EQ(v["frames"].get<int>(), 4) << v;  // every output frame of the 12-frame scene
         EXPECT_GT(v["psnr_db_median"].get<double>(), 15.0) << v;
+        EXPECT_GT(v["psnr_disoccluded_db_median"].get<double>(), 10.0) << v;
     }
     // The defaults are the full-size point's run (the same options, the same frames).
     EXPECT_DOUBLE_EQ(views[8]["psnr_db_median"].get<double>(),
