@@ -20,7 +20,11 @@ struct ViewSynthesisOptions {
     bool restore = true;  // restore the input depth first (false: it is already complete)
     TvInpaintOptions restore_tv = [] {
         TvInpaintOptions o;
-        o.huber_alpha = 0.02f;  // `vantage restore`'s default (Huber-TV, m / px)
+        // Huber-TV as `vantage restore`, but with the library's step ratio (0.3), not the
+        // restore command's 0.1: with 0.1 the views from the eye at 20 cm lost 0.28 dB and the
+        // held-out views 0.04-0.09 dB (`vantage demo`, built-in scene), although 0.1 restores
+        // three of the four built-in `bench restore` cases to a lower RMSE.
+        o.huber_alpha = 0.02f;  // m / px
         return o;
     }();
     EdgeWeightOptions restore_weights;  // colour weights of the restoration
