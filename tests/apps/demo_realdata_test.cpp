@@ -155,10 +155,13 @@ TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
     EXPECT_EQ(restore["size"], json({96, 72}));
     EXPECT_GT(restore["evaluated_pixels"].get<int>(), 0);
     const json views = Load(out / "tradeoffs" / "views.json");
-    ASSERT_EQ(views.size(), 9u);  // three sizes, five iteration caps, the defaults
+    // Three sizes, five iteration caps, the defaults, three disocclusion caps.
+    ASSERT_EQ(views.size(), 12u);
     for (const json& v : views) {
         EXPECT_EQ(v["frames"].get<int>(), 4) << v;  // 6 frames: 4 views into the frame 2 earlier
         EXPECT_GT(v["psnr_db_median"].get<double>(), 15.0) << v;
+        // No exact eye view, so no disoccluded PSNR: held-out views have no holes to score.
+        EXPECT_TRUE(v["psnr_disoccluded_db_median"].is_null()) << v;
     }
 
     const std::string text = FormatDemo(j);
