@@ -4,15 +4,97 @@
 #include <GL/gl.h>
 #include <GL/glext.h>
 #include <GL/osmesa.h>
+#include <dlfcn.h>
 
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
 namespace vantage {
 namespace {
+
+// libOSMesa (and through it LLVM's llvmpipe, ~50 MB resident once its relocations are done) is
+// loaded when the first renderer is made, not linked: commands that never draw a mesh do not
+// pay for it. These pointers, resolved from the library by LoadOsMesa, shadow the GL headers'
+// prototypes inside namespace vantage, so the calls below read as plain GL.
+#define VANTAGE_OSMESA_ENTRY_POINTS(X) \
+    X(OSMesaCreateContextAttribs)      \
+    X(OSMesaMakeCurrent)               \
+    X(OSMesaDestroyContext)            \
+    X(glAttachShader)                  \
+    X(glBindBuffer)                    \
+    X(glBindFramebuffer)               \
+    X(glBindRenderbuffer)              \
+    X(glBindVertexArray)               \
+    X(glBufferData)                    \
+    X(glCheckFramebufferStatus)        \
+    X(glClearBufferfv)                 \
+    X(glCompileShader)                 \
+    X(glCreateProgram)                 \
+    X(glCreateShader)                  \
+    X(glDeleteFramebuffers)            \
+    X(glDeleteRenderbuffers)           \
+    X(glDeleteShader)                  \
+    X(glDepthFunc)                     \
+    X(glDisable)                       \
+    X(glDrawBuffers)                   \
+    X(glDrawElements)                  \
+    X(glEnable)                        \
+    X(glEnableVertexAttribArray)       \
+    X(glFramebufferRenderbuffer)       \
+    X(glGenBuffers)                    \
+    X(glGenFramebuffers)               \
+    X(glGenRenderbuffers)              \
+    X(glGenVertexArrays)               \
+    X(glGetError)                      \
+    X(glGetIntegerv)                   \
+    X(glGetProgramiv)                  \
+    X(glGetShaderInfoLog)              \
+    X(glGetShaderiv)                   \
+    X(glGetString)                     \
+    X(glGetUniformLocation)            \
+    X(glLinkProgram)                   \
+    X(glPixelStorei)                   \
+    X(glReadBuffer)                    \
+    X(glReadPixels)                    \
+    X(glRenderbufferStorage)           \
+    X(glShaderSource)                  \
+    X(glUniformMatrix4fv)              \
+    X(glUseProgram)                    \
+    X(glVertexAttribPointer)           \
+    X(glViewport)
+
+#define VANTAGE_DECLARE_ENTRY_POINT(name) decltype(&::name) name = nullptr;
+VANTAGE_OSMESA_ENTRY_POINTS(VANTAGE_DECLARE_ENTRY_POINT)
+#undef VANTAGE_DECLARE_ENTRY_POINT
+
+/// Opens libOSMesa once per process (never closed) and resolves every entry point.
+/// @throws vantage::Error naming the library or the missing symbol.
+void LoadOsMesa() {
+    static std::once_flag once;
+    std::call_once(once, [] {
+        void* lib = nullptr;
+        std::string tried;
+        for (const char* path : {"libOSMesa.so.8", VANTAGE_OSMESA_LIBRARY}) {
+            lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+            if (lib != nullptr) break;
+            const char* why = dlerror();
+            tried += std::string(tried.empty() ? "" : "; ") + (why ? why : path);
+        }
+        if (lib == nullptr) {
+            throw Error("mesh renderer: cannot load libOSMesa (Debian package libosmesa6): " +
+                        tried);
+        }
+#define VANTAGE_RESOLVE_ENTRY_POINT(name)                       \
+    name = reinterpret_cast<decltype(name)>(dlsym(lib, #name)); \
+    if (name == nullptr) throw Error("mesh renderer: libOSMesa has no " + std::string(#name));
+        VANTAGE_OSMESA_ENTRY_POINTS(VANTAGE_RESOLVE_ENTRY_POINT)
+#undef VANTAGE_RESOLVE_ENTRY_POINT
+    });
+}
 
 const char* kVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 position;
@@ -133,6 +215,7 @@ struct MeshRenderer::Impl {
 };
 
 MeshRenderer::MeshRenderer() : impl_(std::make_unique<Impl>()) {
+    LoadOsMesa();
     const int attribs[] = {OSMESA_FORMAT,
                            OSMESA_RGBA,
                            OSMESA_DEPTH_BITS,
