@@ -5,14 +5,17 @@
 // counter-clockwise seen from outside, which separates the inside corners of an ambiguous face);
 // the segments chain into loops that are fan-triangulated. Two cells sharing a face see the same
 // corner signs and make the same segments there, so the mesh is watertight.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
+#include <numeric>
+#include <string>
 #include <tuple>
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "fusion/mesh.h"
 #include "fusion/packed_color.h"
@@ -122,8 +125,8 @@ struct VertexRec {
 };
 
 struct LeafOutput {
-    std::vector<VertexRec> vertices;
-    std::vector<EdgeKey> triangle_keys;  // 3 per triangle
+    std::vector<VertexRec> vertices;     // sorted by edge, one per edge
+    std::vector<std::uint32_t> corners;  // 3 per triangle: indices into vertices
 };
 
 /// Sorts by edge and keeps the first record of each edge.
@@ -158,6 +161,7 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
         auto wacc = weight.getConstAccessor();
         std::unique_ptr<ColorGrid::ConstAccessor> cacc;
         if (color) cacc = std::make_unique<ColorGrid::ConstAccessor>(color->getConstAccessor());
+        std::vector<EdgeKey> triangle_keys;  // the current leaf's, 3 per triangle
         std::array<float, kN * kN * kN> val{};
         std::array<char, kN * kN * kN> ok{};
         for (std::size_t li = r.begin(); li < r.end(); ++li) {
@@ -191,6 +195,7 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
             }
             if (!any_neg || !any_pos) continue;
             LeafOutput& lo = out[li];
+            triangle_keys.clear();
             for (int x = 0; x < 8; ++x) {
                 for (int y = 0; y < 8; ++y) {
                     for (int z = 0; z < 8; ++z) {
@@ -229,7 +234,7 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
                                     }
                                     lo.vertices.push_back(vr);
                                 }
-                                lo.triangle_keys.push_back(keys[e]);
+                                triangle_keys.push_back(keys[e]);
                             }
                         }
                     }
@@ -237,61 +242,87 @@ TriangleMesh ExtractMesh(const TsdfVolume& volume) {
             }
             // Up to four cells of the leaf made each vertex: keep one (they are equal, the
             // edge's lower corner and both values being the same), so that the merge below
-            // holds ~1/3 of the records (the peak of meshing).
+            // holds ~1/3 of the records, and name the triangles' corners by 4-byte indices
+            // into them instead of 16-byte keys (the two were the peak of meshing).
             SortUnique(&lo.vertices);
             lo.vertices.shrink_to_fit();
-            lo.triangle_keys.shrink_to_fit();
+            lo.corners.resize(triangle_keys.size());
+            for (std::size_t i = 0; i < triangle_keys.size(); ++i) {
+                lo.corners[i] = static_cast<std::uint32_t>(
+                    std::lower_bound(
+                        lo.vertices.begin(), lo.vertices.end(), triangle_keys[i],
+                        [](const VertexRec& a, const EdgeKey& b) { return a.key < b; }) -
+                    lo.vertices.begin());
+            }
         }
     });
 
-    // Merge: one vertex per cell edge, in a deterministic order. Each leaf's records are
-    // released as they are moved.
+    // Merge: one vertex per cell edge, ordered by edge (deterministic). The leaves' records are
+    // concatenated (each leaf's released as it is moved), ranked by edge through an index
+    // permutation, and every record gets the number of its edge.
     std::vector<VertexRec> verts;
-    std::size_t nverts = 0, ntri_keys = 0;
-    for (const auto& lo : out) {
-        nverts += lo.vertices.size();
-        ntri_keys += lo.triangle_keys.size();
+    std::vector<std::size_t> first_of_leaf(out.size() + 1, 0);
+    std::size_t ncorners = 0;
+    for (std::size_t li = 0; li < out.size(); ++li) {
+        first_of_leaf[li + 1] = first_of_leaf[li] + out[li].vertices.size();
+        ncorners += out[li].corners.size();
     }
-    verts.reserve(nverts);
+    if (first_of_leaf.back() >= std::numeric_limits<std::uint32_t>::max()) {
+        throw ResourceLimit("marching cubes: " + std::to_string(first_of_leaf.back()) +
+                            " vertex records, more than 32-bit indices address");
+    }
+    verts.reserve(first_of_leaf.back());
     for (auto& lo : out) {
         verts.insert(verts.end(), lo.vertices.begin(), lo.vertices.end());
         std::vector<VertexRec>().swap(lo.vertices);
     }
-    SortUnique(&verts);
+    std::vector<std::uint32_t> order(verts.size());
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return verts[a].key < verts[b].key; });
+    std::vector<std::uint32_t> vertex_of(verts.size());  // record -> mesh vertex
+    std::vector<std::uint32_t> record_of;                // mesh vertex -> a record of its edge
+    record_of.reserve(verts.size());
+    for (std::size_t k = 0; k < order.size(); ++k) {
+        if (k == 0 || !(verts[order[k]].key == verts[order[k - 1]].key)) {
+            record_of.push_back(order[k]);
+        }
+        vertex_of[order[k]] = static_cast<std::uint32_t>(record_of.size() - 1);
+    }
+    std::vector<std::uint32_t>().swap(order);
 
     TriangleMesh mesh;
     mesh.origin_m = volume.origin_m();
-    mesh.vertices.resize(verts.size());
-    if (color) mesh.colors.resize(verts.size());
-    for (std::size_t i = 0; i < verts.size(); ++i) {
-        mesh.vertices[i] = verts[i].pos;
+    mesh.vertices.resize(record_of.size());
+    if (color) mesh.colors.resize(record_of.size());
+    for (std::size_t i = 0; i < record_of.size(); ++i) {
+        const VertexRec& v = verts[record_of[i]];
+        mesh.vertices[i] = v.pos;
         if (color) {
-            const Eigen::Vector3f& c = verts[i].bgr;
+            const Eigen::Vector3f& c = v.bgr;
             const auto q = [](float v) {
                 return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
             };
             mesh.colors[i] = {q(c.z()), q(c.y()), q(c.x())};  // BGR -> RGB
         }
     }
-    mesh.triangles.reserve(ntri_keys / 3);
-    const auto index_of = [&](const EdgeKey& k) {
-        const auto it = std::lower_bound(
-                verts.begin(), verts.end(), k,
-                [](const VertexRec& a, const EdgeKey& b) { return a.key < b; });
-        return static_cast<int>(it - verts.begin());
-    };
-    for (auto& lo : out) {
-        for (std::size_t i = 0; i + 2 < lo.triangle_keys.size(); i += 3) {
-            const Eigen::Vector3i t(index_of(lo.triangle_keys[i]),
-                                    index_of(lo.triangle_keys[i + 1]),
-                                    index_of(lo.triangle_keys[i + 2]));
+    std::vector<VertexRec>().swap(verts);
+    std::vector<std::uint32_t>().swap(record_of);
+    mesh.triangles.reserve(ncorners / 3);
+    for (std::size_t li = 0; li < out.size(); ++li) {
+        std::vector<std::uint32_t>& corners = out[li].corners;
+        const auto index_of = [&](std::size_t i) {
+            return static_cast<int>(vertex_of[first_of_leaf[li] + corners[i]]);
+        };
+        for (std::size_t i = 0; i + 2 < corners.size(); i += 3) {
+            const Eigen::Vector3i t(index_of(i), index_of(i + 1), index_of(i + 2));
             // A vertex exactly on a corner can make two edges coincide: drop degenerate ones.
             const Eigen::Vector3f& a = mesh.vertices[t[0]];
             const Eigen::Vector3f n = (mesh.vertices[t[1]] - a).cross(mesh.vertices[t[2]] - a);
             if (n.squaredNorm() == 0.f) continue;
             mesh.triangles.push_back(t);
         }
-        std::vector<EdgeKey>().swap(lo.triangle_keys);
+        std::vector<std::uint32_t>().swap(corners);
     }
     // Area-weighted vertex normals, pointing to +SDF (the triangle winding's side).
     mesh.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
