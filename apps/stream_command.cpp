@@ -249,23 +249,25 @@ nlohmann::json RunStream(const StreamArgs& args) {
     j["context"] = {{"revision", BuildRevision()},
                     {"build_type", BuildType()},
                     {"threads", tbb::this_task_arena::max_concurrency()}};
-    j["options"] = {{"mode", ToString(args.mode)},
-                    {"rate", args.rate > 0 ? nlohmann::json(args.rate) : nlohmann::json("max")},
-                    {"protocol", ToString(v.depth.protocol)},
-                    {"size", {K.width, K.height}},
-                    {"eye_in_screen_m",
-                     {v.eye_in_screen_m.x(), v.eye_in_screen_m.y(), v.eye_in_screen_m.z()}},
-                    {"screen",
-                     {{"width_m", screen.width_m},
-                      {"height_m", screen.height_m},
-                      {"width_px", screen.width_px},
-                      {"height_px", screen.height_px}}},
-                    {"stride", v.stride},
-                    {"max_frames", v.max_frames},
-                    {"queue_capacity", args.queue_capacity},
-                    {"max_in_flight", args.max_in_flight},
-                    {"disocclusion", ToString(v.synthesis.disocclusion.method)},
-                    {"warp_backend", ToString(v.synthesis.warp.backend)}};
+    j["options"] = {
+        {"mode", ToString(args.mode)},
+        {"rate", args.rate > 0 ? nlohmann::json(args.rate) : nlohmann::json("max")},
+        {"protocol", ToString(v.depth.protocol)},
+        {"size", {K.width, K.height}},
+        {"eye_in_screen_m", {v.eye_in_screen_m.x(), v.eye_in_screen_m.y(), v.eye_in_screen_m.z()}},
+        {"screen",
+         {{"width_m", screen.width_m},
+          {"height_m", screen.height_m},
+          {"width_px", screen.width_px},
+          {"height_px", screen.height_px}}},
+        {"stride", v.stride},
+        {"max_frames", v.max_frames},
+        {"queue_capacity", args.queue_capacity},
+        {"max_in_flight", args.max_in_flight},
+        {"disocclusion", ToString(v.synthesis.disocclusion.method)},
+        {"warp_backend", ToString(v.synthesis.warp.backend)},
+        {"restore_iterations", v.synthesis.restore_tv.max_iterations},
+        {"fill_iterations", v.synthesis.disocclusion.depth_tv.max_iterations}};
     j["camera"] = {{"source", ToJson(K)}, {"virtual", ToJson(o.target.K)}};
     j.update(run.result.ToJson());
     j["policies"] = {

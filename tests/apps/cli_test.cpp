@@ -132,6 +132,16 @@ TEST(Cli, SolverCapFlagsReachTheViewSynthesis) {
     }
     EXPECT_EQ(Vantage("bench dibr --datasets " + dir.path().string() + " --fill-iterations 0").code,
               2);
+    // stream takes the same flags and echoes them.
+    const CliRun stream = Vantage("stream " + scene +
+                                  " --protocol single --rate max --max-frames 1 --quiet "
+                                  "--restore-iterations 9 --fill-iterations 7 --out " +
+                                  dir.file("stream"));
+    ASSERT_EQ(stream.code, 0) << stream.out;
+    std::ifstream in_stream(dir.file("stream") + "/summary.json");
+    const auto st = nlohmann::json::parse(in_stream);
+    EXPECT_EQ(st["options"]["restore_iterations"].get<int>(), 9);
+    EXPECT_EQ(st["options"]["fill_iterations"].get<int>(), 7);
 }
 
 TEST(Cli, ReconstructWritesMeshVolumeAndSummary) {
