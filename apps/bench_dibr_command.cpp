@@ -326,10 +326,8 @@ void RegisterBenchDibr(CLI::App& bench, CommandSet& set) {
     cmd->add_option("--runs", args->runs, "Timed runs per case (median)")->capture_default_str();
     cmd->add_option("--sun3d-frames", args->sun3d_frames, "sun3d frames per protocol (0 = skip)")
         ->capture_default_str();
-    auto fill_iterations = std::make_shared<int>(0);
-    AddSolverCapOptions(cmd, &args->synthesis, fill_iterations.get());
-    set.Add(cmd, [args, fill_iterations] {
-        ApplySolverCaps(*fill_iterations, &args->synthesis);
+    AddSolverCapOptions(cmd, &args->synthesis);
+    set.Add(cmd, [args] {
         std::cout << FormatBenchDibr(RunBenchDibr(*args)) << "-> " << args->json_out << "\n";
         return 0;
     });

@@ -424,7 +424,7 @@ json RunTradeoffs(const DemoArgs& args,
         json fill_capped = json::array();
         for (const int cap : {25, 100, 400}) {
             DibrArgs d = dibr_args("", DepthProtocol::kIntegrated);
-            ApplySolverCaps(cap, &d.synthesis);
+            SetFillIterations(cap, &d.synthesis);
             view_point(d, fs::path("views") / ("fill_iterations_" + std::to_string(cap)),
                        "fill " + std::to_string(cap) + " it", &fill_capped, &rows);
         }

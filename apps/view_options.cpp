@@ -44,7 +44,7 @@ void AddViewOptions(CLI::App* cmd, DibrArgs* args, ViewFlagText* text) {
     cmd->add_option("--split-threshold", args->synthesis.warp.split_threshold_m,
                     "Absolute split threshold, m")
         ->capture_default_str();
-    AddSolverCapOptions(cmd, &args->synthesis, &text->fill_iterations);
+    AddSolverCapOptions(cmd, &args->synthesis);
     cmd->add_option("--stride", args->stride, "An output every K-th depth frame")
         ->capture_default_str();
     cmd->add_option("--max-frames", args->max_frames, "Output frames (0 = all)")
@@ -53,22 +53,22 @@ void AddViewOptions(CLI::App* cmd, DibrArgs* args, ViewFlagText* text) {
     cmd->add_flag("--quiet", args->quiet, "No progress output");
 }
 
-void AddSolverCapOptions(CLI::App* cmd, ViewSynthesisOptions* synthesis, int* fill_iterations) {
+void AddSolverCapOptions(CLI::App* cmd, ViewSynthesisOptions* synthesis) {
     cmd->add_option("--restore-iterations", synthesis->restore_tv.max_iterations,
                     "Depth restoration: Huber-TV iterations at most per hole component")
         ->check(CLI::PositiveNumber)
         ->capture_default_str();
-    cmd->add_option("--fill-iterations", *fill_iterations,
-                    "Disocclusion: TV iterations at most per hole component, depth and colour "
-                    "(default " +
-                        std::to_string(synthesis->disocclusion.depth_tv.max_iterations) + ")")
+    cmd->add_option_function<int>(
+           "--fill-iterations", [synthesis](int n) { SetFillIterations(n, synthesis); },
+           "Disocclusion: TV iterations at most per hole component, depth and colour "
+           "(default " +
+               std::to_string(synthesis->disocclusion.depth_tv.max_iterations) + ")")
         ->check(CLI::PositiveNumber);
 }
 
-void ApplySolverCaps(int fill_iterations, ViewSynthesisOptions* synthesis) {
-    if (fill_iterations <= 0) return;
-    synthesis->disocclusion.depth_tv.max_iterations = fill_iterations;
-    synthesis->disocclusion.color_tv.max_iterations = fill_iterations;
+void SetFillIterations(int max_iterations, ViewSynthesisOptions* synthesis) {
+    synthesis->disocclusion.depth_tv.max_iterations = max_iterations;
+    synthesis->disocclusion.color_tv.max_iterations = max_iterations;
 }
 
 void ApplyViewOptions(const ViewFlagText& text, DibrArgs* args) {
@@ -95,7 +95,6 @@ void ApplyViewOptions(const ViewFlagText& text, DibrArgs* args) {
     args->synthesis.disocclusion.method = ParseDisocclusionMethod(text.method);
     args->synthesis.warp.backend = ParseWarpBackend(text.backend);
     args->synthesis.warp.split_rule = ParseSplitRule(text.split);
-    ApplySolverCaps(text.fill_iterations, &args->synthesis);
 }
 
 }  // namespace vantage::apps

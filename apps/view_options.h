@@ -24,7 +24,6 @@ struct ViewFlagText {
     std::string method = "contour";
     std::string backend = "cpu";
     std::string split = "absolute";
-    int fill_iterations = 0;  // --fill-iterations (0 = the solvers' default)
 };
 
 /// Adds DATASET, --out, the reader options, --protocol, --eye, --screen, --size,
@@ -33,13 +32,13 @@ struct ViewFlagText {
 /// outlive the parse).
 void AddViewOptions(CLI::App* cmd, DibrArgs* args, ViewFlagText* text);
 
-/// Adds --restore-iterations (the restoration's Huber-TV cap, bound to synthesis) and
-/// --fill-iterations (the disocclusion's depth and colour TV caps, kept in fill_iterations until
-/// ApplySolverCaps) to cmd: what users tune to trade run time against error.
-void AddSolverCapOptions(CLI::App* cmd, ViewSynthesisOptions* synthesis, int* fill_iterations);
+/// Adds --restore-iterations (the restoration's Huber-TV cap) and --fill-iterations (the
+/// disocclusion's depth and colour TV caps, SetFillIterations) to cmd, bound to synthesis (which
+/// must outlive the parse): what users tune to trade run time against error.
+void AddSolverCapOptions(CLI::App* cmd, ViewSynthesisOptions* synthesis);
 
-/// Sets both disocclusion solvers' max_iterations to fill_iterations when it is > 0.
-void ApplySolverCaps(int fill_iterations, ViewSynthesisOptions* synthesis);
+/// Sets both disocclusion solvers' max_iterations.
+void SetFillIterations(int max_iterations, ViewSynthesisOptions* synthesis);
 
 /// Parses the text flags into args (format, protocol, eye, screen, size, disocclusion method,
 /// warp back end, split rule).
