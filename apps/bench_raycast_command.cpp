@@ -232,9 +232,12 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         const char* suffix;
         bool coarse_to_fine, leaf_index;
         int threads;
+        bool interpolate_flat = true;
     };
     std::vector<Variant> variants = {{"", true, true, 1}, {"", true, true, 2}};
     if (!a.only_vantage) {
+        variants.push_back(
+            {" (every pixel bracketed, no flat interpolation)", true, true, 2, false});
         variants.push_back({" (tree probes, no leaf index)", true, false, 2});
         variants.push_back({" (no coarse pass)", false, true, 1});
         variants.push_back({" (no coarse pass)", false, true, 2});
@@ -245,9 +248,10 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         RaycastOptions ro;
         ro.coarse_to_fine = var.coarse_to_fine;
         if (!var.leaf_index) ro.max_leaf_index_cells = 0;
+        if (!var.interpolate_flat) ro.interpolate_flat_voxels = 0.f;
         std::vector<double> ms;
         std::vector<DepthImage> maps;
-        double steps = 0;
+        double steps = 0, interpolated = 0;
         for (const std::size_t i : frames) {
             const Pose pose = *seq.ColorPoseAt(seq.color[i].t);
             std::vector<double> rep;
@@ -259,16 +263,19 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
             }
             ms.push_back(Median(rep));
             steps += static_cast<double>(r.march_steps) / (K.width * K.height);
+            interpolated += static_cast<double>(r.interpolated) / (K.width * K.height);
             maps.push_back(r.depth);
         }
         nlohmann::json e = {{"engine", std::string("vantage raycast") + var.suffix},
                             {"threads", var.threads},
                             {"ms_median", Median(ms)},
                             {"ms_p90", Quantile(ms, 0.9)},
-                            {"steps_per_pixel", steps / frames.size()}};
+                            {"steps_per_pixel", steps / frames.size()},
+                            {"interpolated_fraction", interpolated / frames.size()}};
         e.update(accuracy(maps));
         engines.push_back(e);
-        if (var.coarse_to_fine && var.leaf_index && var.threads == 2) reference = maps;
+        if (var.coarse_to_fine && var.leaf_index && var.interpolate_flat && var.threads == 2)
+            reference = maps;
     }
     if (!a.only_vantage) {  // OSMesa mesh renderer on the marching-cubes mesh.
         const auto t0 = Clock::now();

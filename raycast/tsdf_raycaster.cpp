@@ -22,6 +22,7 @@ using FloatLeaf = FloatTree::LeafNodeType;
 using ColorTree = ColorGrid::TreeType;
 constexpr int kTile = 8;    // pixels per range-map tile edge
 constexpr int kCoarse = 4;  // coarse-pass pixel spacing (divides kTile)
+constexpr int kMid = 2;     // spacing of the grid bracketed from the coarse one (halves kCoarse)
 // Coarse neighbours whose hits differ by at most this many voxels (times the depth in metres,
 // beyond 1 m) are taken to see one surface.
 constexpr float kCoarseSpreadVoxels = 3.f;
@@ -144,10 +145,11 @@ struct LeafIndex {
     }
 };
 
-/// Ray C + z D (voxels, z = z-depth in m) against box [lo, hi]: the z interval inside it, empty
-/// (z_in > z_out) when the ray misses it.
+/// Ray C + z D (voxels, z = z-depth in m; inv_D = 1 / D per axis) against box [lo, hi]: the z
+/// interval inside it, empty (z_in > z_out) when the ray misses it.
 inline void ClipRay(const Eigen::Vector3f& C,
                     const Eigen::Vector3f& D,
+                    const Eigen::Vector3f& inv_D,
                     const Eigen::Vector3f& lo,
                     const Eigen::Vector3f& hi,
                     float* z_in,
@@ -157,7 +159,7 @@ inline void ClipRay(const Eigen::Vector3f& C,
             if (C[a] < lo[a] || C[a] > hi[a]) *z_out = -kInf;
             continue;
         }
-        const float inv = 1.f / D[a];
+        const float inv = inv_D[a];
         const float t0 = (lo[a] - C[a]) * inv, t1 = (hi[a] - C[a]) * inv;
         *z_in = std::max(*z_in, std::min(t0, t1));
         *z_out = std::min(*z_out, std::max(t0, t1));
@@ -166,19 +168,22 @@ inline void ClipRay(const Eigen::Vector3f& C,
 
 /// The first z >= z0 at which the ray C + z D (voxels; z = z-depth, m) lies in the observed box of
 /// a leaf of the index, in nearest-voxel terms (voxel i covers [i - 0.5, i + 0.5]): z0 itself
-/// when it already does, else the box entry plus eps; kInf if no box starts before z_end. A 3D
+/// when it already does (then *box_exit is where the ray leaves that box: every z up to it lies
+/// in the same leaf's box), else the box entry plus eps; kInf if no box starts before z_end. A 3D
 /// DDA over the index's 8-voxel cells: empty cells cost one array read.
 float SkipEmpty(const LeafIndex& index,
                 const Eigen::Vector3f& C,
                 const Eigen::Vector3f& D,
+                const Eigen::Vector3f& inv_D,
                 float z0,
                 float z_end,
-                float eps) {
+                float eps,
+                float* box_exit) {
     // Nearest-voxel space q = p + 0.5: cell k of the index covers q in [8 (g + k), 8 (g + k + 1)).
     const Eigen::Vector3f Cq = C + Eigen::Vector3f::Constant(0.5f);
     const int g[3] = {index.gx, index.gy, index.gz}, n[3] = {index.nx, index.ny, index.nz};
     float z_in = z0, z_out = z_end;
-    ClipRay(Cq, D, Eigen::Vector3f(8.f * g[0], 8.f * g[1], 8.f * g[2]),
+    ClipRay(Cq, D, inv_D, Eigen::Vector3f(8.f * g[0], 8.f * g[1], 8.f * g[2]),
             Eigen::Vector3f(8.f * (g[0] + n[0]), 8.f * (g[1] + n[1]), 8.f * (g[2] + n[2])), &z_in,
             &z_out);
     if (!(z_in <= z_out)) return kInf;
@@ -189,12 +194,12 @@ float SkipEmpty(const LeafIndex& index,
         c[a] = std::clamp(FloorInt((Cq[a] + z * D[a]) * 0.125f) - g[a], 0, n[a] - 1);
         if (D[a] > 0.f) {
             step[a] = 1;
-            t_next[a] = (8.f * (g[a] + c[a] + 1) - Cq[a]) / D[a];
-            t_delta[a] = 8.f / D[a];
+            t_next[a] = (8.f * (g[a] + c[a] + 1) - Cq[a]) * inv_D[a];
+            t_delta[a] = 8.f * inv_D[a];
         } else if (D[a] < 0.f) {
             step[a] = -1;
-            t_next[a] = (8.f * (g[a] + c[a]) - Cq[a]) / D[a];
-            t_delta[a] = -8.f / D[a];
+            t_next[a] = (8.f * (g[a] + c[a]) - Cq[a]) * inv_D[a];
+            t_delta[a] = -8.f * inv_D[a];
         } else {
             step[a] = 0;
             t_next[a] = kInf;
@@ -206,12 +211,15 @@ float SkipEmpty(const LeafIndex& index,
         if (i >= 0) {
             const openvdb::CoordBBox& b = index.leaves[i].box;
             float b_in = -kInf, b_out = kInf;
-            ClipRay(C, D,
+            ClipRay(C, D, inv_D,
                     Eigen::Vector3f(b.min().x() - 0.5f, b.min().y() - 0.5f, b.min().z() - 0.5f),
                     Eigen::Vector3f(b.max().x() + 0.5f, b.max().y() + 0.5f, b.max().z() + 0.5f),
                     &b_in, &b_out);
             if (b_in <= b_out && b_out >= z0) {
-                if (b_in <= z0) return z0;
+                if (b_in <= z0) {
+                    *box_exit = b_out;
+                    return z0;
+                }
                 return std::max(b_in, z) + eps;
             }
         }
@@ -468,6 +476,9 @@ void RaycastOptions::Validate() const {
     VANTAGE_CHECK_ARG(std::isfinite(near_m) && near_m > 0.f, "RaycastOptions::near_m = " << near_m);
     VANTAGE_CHECK_ARG(std::isfinite(far_m) && (far_m == 0.f || far_m > near_m),
                       "RaycastOptions::far_m = " << far_m << " (0 or > near_m = " << near_m << ")");
+    VANTAGE_CHECK_ARG(
+        std::isfinite(interpolate_flat_voxels) && interpolate_flat_voxels >= 0.f,
+        "RaycastOptions::interpolate_flat_voxels = " << interpolate_flat_voxels << " (>= 0)");
 }
 
 RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
@@ -663,8 +674,12 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     const auto cast = [&](Task& t, int u, int v, float z_lo, float z_hi) -> float {
         const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
         const float z_per_voxel = 1.f / D.norm();
+        const Eigen::Vector3f inv_D = D.cwiseInverse();  // inf on an axis D is 0 on: unused
         const auto at = [&](float z) -> Eigen::Vector3f { return cam.C + z * D; };
         float z = z_lo, prev_z = 0, prev_v = 0;
+        // Up to here the ray lies in the observed box of the leaf it is in (SkipEmpty said so):
+        // an unobserved voxel before it needs no new search, only the next voxel.
+        float box_exit = -kInf;
         bool have_prev = false;
         float hit_z = 0;
         int step = 0;
@@ -675,8 +690,12 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             if (!t.march.Nearest(p, &val, &missing)) {
                 have_prev = false;
                 if (index_ptr != nullptr) {
-                    const float z_next =
-                        SkipEmpty(*index_ptr, cam.C, D, z, z_hi, 1e-3f * z_per_voxel);
+                    if (z <= box_exit) {  // an unobserved voxel inside a leaf's observed box
+                        z += z_per_voxel;
+                        continue;
+                    }
+                    const float z_next = SkipEmpty(*index_ptr, cam.C, D, inv_D, z, z_hi,
+                                                   1e-3f * z_per_voxel, &box_exit);
                     // z_next == z: an unobserved voxel inside a leaf's observed box.
                     z = z_next > z ? z_next : z + z_per_voxel;
                     continue;
@@ -797,12 +816,85 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         *z_hi = std::min(tile_far_[t], far_m);
         return *z_lo <= *z_hi;
     };
-    const int ncu = (K.width - 1) / kCoarse + 1, ncv = (K.height - 1) / kCoarse + 1;
-    coarse_.assign(options.coarse_to_fine ? static_cast<std::size_t>(ncu) * ncv : 0, 0.f);
-    const auto coarse_at = [&](int cu, int cvv) -> float {
-        return coarse_[static_cast<std::size_t>(cvv) * ncu + cu];
+    // The hit of pixel (u, v) predicted from the corners c (z-depth, m; 0 = miss) of the grid cell
+    // around it, (au, av) its position in the cell, searched in [z_lo, z_hi]: 0 if all 4 corners
+    // miss; else the nearest surface the corners saw, bracketed around its predicted depth; else
+    // a march.
+    const auto resolve = [&](Task& t, int u, int v, const float c[4], float au, float av,
+                             float z_lo, float z_hi) -> float {
+        float lo = kInf, hi = 0.f;
+        for (int i = 0; i < 4; ++i) {
+            if (c[i] > 0.f) lo = std::min(lo, c[i]);
+            hi = std::max(hi, c[i]);
+        }
+        // All 4 corners miss: so does this ray, but for a surface smaller than the grid spacing
+        // (see coarse_to_fine).
+        if (hi <= 0.f) return 0.f;
+        // The nearest surface the corners saw: the hits within a few voxels of the nearest. 1/z
+        // is bilinear in the pixel over a plane, so interpolating their 1/z predicts this
+        // pixel's hit on it.
+        const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
+        float inv = 0, wsum = 0, inv_any = 0;
+        int near = 0;
+        for (int i = 0; i < 4; ++i) {
+            if (!(c[i] > 0.f) || c[i] - lo > kCoarseSpreadVoxels * voxel_m * std::max(1.f, c[i]))
+                continue;
+            inv += w[i] / c[i];
+            wsum += w[i];
+            inv_any += 1.f / c[i];
+            ++near;
+        }
+        const bool one_surface = near == 4;
+        const float z_pred = wsum > 0.f ? wsum / inv : near / inv_any;
+        const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
+        const float h = 0.5f / D.norm();  // half a voxel along the ray
+        // Bracket the prediction within half a voxel; if both samples fall on one side, once
+        // more around their secant's root (at most two voxels away). A bracket means this pixel
+        // sees that surface.
+        float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
+        for (int attempt = 0; attempt < 2; ++attempt) {
+            if (!t.march.Trilinear(cam.C + za * D, &fa) || !t.march.Trilinear(cam.C + zb * D, &fb))
+                break;
+            t.steps += 2;
+            if (fa > 0.f && fb <= 0.f) return refine(za, fa, zb, fb);
+            if (fa == fb) break;
+            const float z0 = refine(za, fa, zb, fb);
+            if (!(std::abs(z0 - z_pred) <= 4.f * h)) break;
+            za = z0 - h;
+            zb = z0 + h;
+        }
+        const float margin = 2.f * voxel_m;  // >= 2 voxels along the ray
+        if (one_surface) {
+            const float z = cast(t, u, v, std::max(z_lo, lo - margin), std::min(z_hi, hi + margin));
+            if (z > 0.f) return z;
+        }
+        // Several surfaces, or an edge: nothing lies nearer than the nearest corner's hit but a
+        // surface smaller than the grid spacing.
+        return cast(t, u, v, std::max(z_lo, lo - margin), z_hi);
     };
-    if (options.coarse_to_fine) {
+    // Corners and position of pixel (u, v) in the cell of a grid of spacing s (n columns and m
+    // rows, values g): corner indices into g in *idx.
+    const auto cell = [](const std::vector<float>& g, int s, int n, int m, int u, int v, float c[4],
+                         float* au, float* av, std::size_t idx[4]) {
+        const int i0 = u / s, j0 = v / s;
+        const int i1 = std::min(i0 + 1, n - 1), j1 = std::min(j0 + 1, m - 1);
+        *au = i1 > i0 ? static_cast<float>(u - i0 * s) / s : 0.f;
+        *av = j1 > j0 ? static_cast<float>(v - j0 * s) / s : 0.f;
+        idx[0] = static_cast<std::size_t>(j0) * n + i0;
+        idx[1] = static_cast<std::size_t>(j0) * n + i1;
+        idx[2] = static_cast<std::size_t>(j1) * n + i0;
+        idx[3] = static_cast<std::size_t>(j1) * n + i1;
+        for (int i = 0; i < 4; ++i) c[i] = g[idx[i]];
+    };
+    const bool c2f = options.coarse_to_fine;
+    const int ncu = (K.width - 1) / kCoarse + 1, ncv = (K.height - 1) / kCoarse + 1;
+    const int nmu = (K.width - 1) / kMid + 1, nmv = (K.height - 1) / kMid + 1;
+    coarse_.assign(c2f ? static_cast<std::size_t>(ncu) * ncv : 0, 0.f);
+    mid_.assign(c2f ? static_cast<std::size_t>(nmu) * nmv : 0, 0.f);
+    flat_.assign(c2f ? mid_.size() : 0, 0);
+    tbb::enumerable_thread_specific<std::size_t> interpolated(0);
+    if (c2f) {
+        // The coarse grid marches.
         tbb::parallel_for(tbb::blocked_range<int>(0, ncv), [&](const tbb::blocked_range<int>& r) {
             Task t(volume, min_w, index_ptr, nullptr);
             for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
@@ -816,101 +908,96 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             }
             steps.local() += t.steps;
         });
+        // The 2-pixel grid resolves from the coarse one.
+        tbb::parallel_for(tbb::blocked_range<int>(0, nmv), [&](const tbb::blocked_range<int>& r) {
+            Task t(volume, min_w, index_ptr, nullptr);
+            for (int j = r.begin(); j != r.end(); ++j) {
+                for (int i = 0; i < nmu; ++i) {
+                    const int u = i * kMid, v = j * kMid;
+                    float& out_z = mid_[static_cast<std::size_t>(j) * nmu + i];
+                    if (u % kCoarse == 0 && v % kCoarse == 0) {
+                        out_z = coarse_[static_cast<std::size_t>(v / kCoarse) * ncu + u / kCoarse];
+                        continue;
+                    }
+                    float z_lo, z_hi, c[4], au, av;
+                    std::size_t idx[4];
+                    if (!tile_range(u, v, &z_lo, &z_hi)) continue;
+                    cell(coarse_, kCoarse, ncu, ncv, u, v, c, &au, &av, idx);
+                    out_z = resolve(t, u, v, c, au, av, z_lo, z_hi);
+                }
+            }
+            steps.local() += t.steps;
+        });
+        // Flat points of the 2-pixel grid: hits whose 4 neighbours hit and whose depth is within
+        // flat_tol of the 1/z interpolation of either pair of opposite neighbours (1/z is affine
+        // in the pixel over a plane). Between flat points the surface is smooth at the grid's
+        // spacing, so their interpolation stands for the pixels' own brackets.
+        const float flat_tol = options.interpolate_flat_voxels * voxel_m;
+        if (flat_tol > 0.f) {
+            tbb::parallel_for(
+                tbb::blocked_range<int>(1, std::max(1, nmv - 1)),
+                [&](const tbb::blocked_range<int>& r) {
+                    for (int j = r.begin(); j != r.end(); ++j) {
+                        for (int i = 1; i + 1 < nmu; ++i) {
+                            const std::size_t k = static_cast<std::size_t>(j) * nmu + i;
+                            const float z = mid_[k], l = mid_[k - 1], rt = mid_[k + 1],
+                                        up = mid_[k - nmu], dn = mid_[k + nmu];
+                            if (!(z > 0.f && l > 0.f && rt > 0.f && up > 0.f && dn > 0.f)) continue;
+                            // Depth off the neighbours' interpolation, to first order in 1/z.
+                            const float s = 0.5f * z * z;
+                            const float du = std::abs(2.f / z - 1.f / l - 1.f / rt) * s,
+                                        dv = std::abs(2.f / z - 1.f / up - 1.f / dn) * s;
+                            flat_[k] = du <= flat_tol && dv <= flat_tol;
+                        }
+                    }
+                });
+        }
     }
+    // Every pixel: the grids' own, a flat interpolation, or its own bracket or march.
     tbb::parallel_for(tbb::blocked_range<int>(0, nty), [&](const tbb::blocked_range<int>& rows) {
         Task t(volume, min_w, index_ptr, color_tree);
+        std::size_t n_interpolated = 0;
         const int v_begin = rows.begin() * kTile, v_end = std::min(K.height, rows.end() * kTile);
         for (int v = v_begin; v < v_end; ++v) {
             for (int u = 0; u < K.width; ++u) {
                 float z_lo, z_hi;
                 if (!tile_range(u, v, &z_lo, &z_hi)) continue;
                 float hit_z = 0;
-                bool done = false;
-                if (options.coarse_to_fine) {
-                    const int cu0 = u / kCoarse, cv0 = v / kCoarse;
-                    const int cu1 = std::min(cu0 + 1, ncu - 1), cv1 = std::min(cv0 + 1, ncv - 1);
-                    if (u % kCoarse == 0 && v % kCoarse == 0) {
-                        hit_z = coarse_at(cu0, cv0);
-                        done = true;
+                if (!c2f) {
+                    hit_z = cast(t, u, v, z_lo, z_hi);
+                } else if (u % kMid == 0 && v % kMid == 0) {
+                    hit_z = mid_[static_cast<std::size_t>(v / kMid) * nmu + u / kMid];
+                } else {
+                    float c[4], au, av;
+                    std::size_t idx[4];
+                    cell(mid_, kMid, nmu, nmv, u, v, c, &au, &av, idx);
+                    const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
+                    bool flat = true;
+                    float inv = 0, wsum = 0;
+                    for (int i = 0; i < 4; ++i) {
+                        if (w[i] == 0.f) continue;
+                        flat = flat && flat_[idx[i]];
+                        inv += w[i] / c[i];
+                        wsum += w[i];
+                    }
+                    if (flat) {
+                        hit_z = wsum / inv;
+                        ++n_interpolated;
                     } else {
-                        const float c[4] = {coarse_at(cu0, cv0), coarse_at(cu1, cv0),
-                                            coarse_at(cu0, cv1), coarse_at(cu1, cv1)};
-                        float lo = kInf, hi = 0.f;
-                        for (const float ci : c) {
-                            if (ci > 0.f) lo = std::min(lo, ci);
-                            hi = std::max(hi, ci);
-                        }
-                        if (hi <= 0.f) {
-                            // All 4 coarse rays miss: so does this one, but for a surface
-                            // smaller than the coarse spacing (see coarse_to_fine).
-                            done = true;
-                        } else {
-                            // The nearest surface the coarse rays saw: the hits within a few
-                            // voxels of the nearest. 1/z is bilinear in the pixel over a plane,
-                            // so interpolating their 1/z predicts this pixel's hit on it.
-                            const float au = cu1 > cu0 ? (u - cu0 * kCoarse) / float(kCoarse) : 0.f;
-                            const float av = cv1 > cv0 ? (v - cv0 * kCoarse) / float(kCoarse) : 0.f;
-                            const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av,
-                                                au * av};
-                            float inv = 0, wsum = 0, inv_any = 0;
-                            int near = 0;
-                            for (int i = 0; i < 4; ++i) {
-                                if (!(c[i] > 0.f) ||
-                                    c[i] - lo > kCoarseSpreadVoxels * voxel_m * std::max(1.f, c[i]))
-                                    continue;
-                                inv += w[i] / c[i];
-                                wsum += w[i];
-                                inv_any += 1.f / c[i];
-                                ++near;
-                            }
-                            const bool one_surface = near == 4;
-                            const float z_pred = wsum > 0.f ? wsum / inv : near / inv_any;
-                            const Eigen::Vector3f D =
-                                cam.Direction(static_cast<float>(u), static_cast<float>(v));
-                            const float h = 0.5f / D.norm();  // half a voxel along the ray
-                            // Bracket the prediction within half a voxel; if both samples fall
-                            // on one side, once more around their secant's root (at most two
-                            // voxels away). A bracket means this pixel sees that surface.
-                            float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
-                            for (int attempt = 0; attempt < 2 && !done; ++attempt) {
-                                if (!t.march.Trilinear(cam.C + za * D, &fa) ||
-                                    !t.march.Trilinear(cam.C + zb * D, &fb))
-                                    break;
-                                t.steps += 2;
-                                if (fa > 0.f && fb <= 0.f) {
-                                    hit_z = refine(za, fa, zb, fb);
-                                    done = true;
-                                } else if (fa != fb) {
-                                    const float z0 = refine(za, fa, zb, fb);
-                                    if (!(std::abs(z0 - z_pred) <= 4.f * h)) break;
-                                    za = z0 - h;
-                                    zb = z0 + h;
-                                } else {
-                                    break;
-                                }
-                            }
-                            const float margin = 2.f * voxel_m;  // >= 2 voxels along the ray
-                            if (!done && one_surface) {
-                                hit_z = cast(t, u, v, std::max(z_lo, lo - margin),
-                                             std::min(z_hi, hi + margin));
-                                done = hit_z > 0.f;
-                            }
-                            // Several surfaces, or an edge: nothing lies nearer than the
-                            // nearest coarse hit but a surface smaller than the coarse spacing.
-                            if (!done) z_lo = std::max(z_lo, lo - margin);
-                        }
+                        hit_z = resolve(t, u, v, c, au, av, z_lo, z_hi);
                     }
                 }
-                if (!done) hit_z = cast(t, u, v, z_lo, z_hi);
                 if (!(hit_z > 0.f)) continue;
                 out.depth(v, u) = hit_z;
                 ++t.hits;
                 if (options.normals || t.color) shade(t, u, v, hit_z);
             }
         }
+        interpolated.local() += n_interpolated;
         hits.local() += t.hits;
         steps.local() += t.steps;
     });
+    for (const std::size_t n : interpolated) out.interpolated += n;
     for (const std::size_t n : hits) out.hits += n;
     for (const std::size_t n : steps) out.march_steps += n;
     for (std::size_t t = 0; t < ntiles; ++t) out.tiles_empty += !(tile_near_[t] <= tile_far_[t]);

@@ -25,14 +25,23 @@ struct RaycastOptions {
     float far_m = 0.f;     // rays end at this z-depth, m; 0 = no limit but the map's extent
     bool normals = false;  // also compute unit normals (camera frame, facing the camera)
     bool color = false;    // also sample the colour grid (the volume must have one)
-    /// Cast every 4th pixel of every 4th row first. Any other pixel then starts from the nearest
-    /// surface its 4 surrounding coarse rays hit: it interpolates their 1/z (exact over a plane),
+    /// Cast every 4th pixel of every 4th row first, then every 2nd pixel of every 2nd row from
+    /// that grid, then the rest from the 2-pixel grid. Such a pixel starts from the nearest
+    /// surface the 4 grid points around it hit: it interpolates their 1/z (exact over a plane),
     /// brackets that depth within half a voxel with two trilinear samples and takes the secant,
     /// marching only when the bracket fails (edges, curvature), and then from 2 voxels before the
-    /// nearest coarse hit. About 4x fewer samples. Can miss a surface smaller than the 4-pixel
+    /// nearest of those hits. About 4x fewer samples. Can miss a surface smaller than the 4-pixel
     /// coarse spacing in front of what the coarse rays see, or where all 4 of them miss. false =
     /// every ray marches from its tile's depth bound.
     bool coarse_to_fine = true;
+    /// With coarse_to_fine, every 2nd pixel of every 2nd row is then bracketed (or marched) from
+    /// the coarse grid, and a remaining pixel whose surrounding points of that 2-pixel grid are
+    /// all flat takes the interpolation of their 1/z instead of a bracket of its own. A point is
+    /// flat when it and its 4 neighbours on the grid hit and its depth lies within this many
+    /// voxels of the 1/z interpolation of each pair of opposite neighbours: the surface is
+    /// smooth there at the grid's spacing, and the interpolated pixels differ from their own
+    /// brackets by about a quarter of this. 0 = every pixel brackets.
+    float interpolate_flat_voxels = 0.25f;
     /// Rays cross empty space on a dense index of the frustum's leaves (a 3D DDA over 8-voxel
     /// cells, one array read per cell) when it has at most this many cells; a larger frustum
     /// box (a huge map without far_m) probes the tree per leaf instead. 4 bytes per cell.
@@ -51,6 +60,7 @@ struct RaycastImage {
     std::size_t leaves_in_frustum = 0;  // leaves whose bounds were projected
     std::size_t tiles_empty = 0;        // 8x8 tiles no leaf projects onto (no ray cast)
     std::size_t march_steps = 0;        // samples taken along all rays
+    std::size_t interpolated = 0;       // pixels interpolated between flat 2-pixel grid points
     bool leaf_index = false;            // empty space crossed on the dense leaf index
     double seconds = 0;                 // wall time
 };
@@ -87,6 +97,8 @@ class TsdfRaycaster {
     std::vector<std::int32_t> leaf_cells_;     // dense index into leaves_ (-1 = no leaf)
     std::vector<float> tile_near_, tile_far_;  // per-tile depth bounds of the frustum's leaves
     std::vector<float> coarse_;                // hits of the coarse pass, m (0 = miss)
+    std::vector<float> mid_;                   // hits of the 2-pixel grid, m (0 = miss)
+    std::vector<std::uint8_t> flat_;           // 2-pixel grid points that are flat
 };
 
 /// Convenience: one raycast without keeping the raycaster.

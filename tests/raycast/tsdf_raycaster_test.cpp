@@ -104,6 +104,22 @@ Errors Compare(const DepthImage& cast, const DepthImage& truth, bool skip_silhou
     return r;
 }
 
+/// Depth a is as accurate as depth b against the truth (away from silhouettes): median within a
+/// tenth of a voxel, p99 at most p99_margin worse, and it neither loses nor invents more than
+/// 0.1 % of the pixels' surface.
+void ExpectNoWorseAgainstTheTruth(const DepthImage& a,
+                                  const DepthImage& b,
+                                  const DepthImage& truth,
+                                  double p99_margin) {
+    const Errors ea = Compare(a, truth, /*skip_silhouettes=*/true),
+                 eb = Compare(b, truth, /*skip_silhouettes=*/true);
+    const double pixels = static_cast<double>(truth.total());
+    EXPECT_LE(ea.median, 0.1 * kVoxel);
+    EXPECT_LE(ea.p99, eb.p99 + p99_margin);
+    EXPECT_LE(ea.only_truth, eb.only_truth + 0.001 * pixels);
+    EXPECT_LE(ea.only_cast, eb.only_cast + 0.001 * pixels);
+}
+
 TEST(TsdfRaycaster, ExactPlanesAndSpheresWithinATenthOfAVoxel) {
     const AnalyticScene scene = SphereOnWall();
     const auto K = testing::SmallCamera(320, 240);
@@ -227,12 +243,7 @@ TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
     // invents surface. (It finds a little more: the bracket at the predicted depth accepts
     // cells of the partly observed wall edge where the full march's voxel steps lose the sign.)
     const DepthImage truth = scene.Render(K, pose);
-    const Errors ea = Compare(a.depth, truth, /*skip_silhouettes=*/true),
-                 eb = Compare(b.depth, truth, /*skip_silhouettes=*/true);
-    EXPECT_LE(ea.median, 0.1 * kVoxel);
-    EXPECT_LE(ea.p99, eb.p99 + 0.05 * kVoxel);
-    EXPECT_LE(ea.only_truth, eb.only_truth + 0.001 * K.width * K.height);
-    EXPECT_LE(ea.only_cast, eb.only_cast + 0.001 * K.width * K.height);
+    ExpectNoWorseAgainstTheTruth(a.depth, b.depth, truth, 0.05 * kVoxel);
     EXPECT_LT(a.march_steps, b.march_steps / 2);  // the point of the coarse pass
     // Both find the small spheres: their centres' pixels hit at the sphere's depth.
     for (std::size_t i = 1; i < scene.spheres.size(); ++i) {
@@ -243,6 +254,57 @@ TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
         EXPECT_NEAR(a.depth(v, u), c.z() - scene.spheres[i].radius, 2 * kVoxel) << "sphere " << i;
         EXPECT_NEAR(b.depth(v, u), c.z() - scene.spheres[i].radius, 2 * kVoxel) << "sphere " << i;
     }
+}
+
+TEST(TsdfRaycaster, FlatInterpolationStaysWithinItsToleranceOfTheBrackets) {
+    // Planes, a sphere, silhouettes and a ridge (a slanted plane meeting the wall at x = 0.4 m):
+    // pixels interpolated between flat points of the 2-pixel grid must match what their own
+    // brackets give, and the truth as well as they do, ridge included.
+    AnalyticScene scene = SphereOnWall();
+    scene.planes.push_back({Eigen::Vector3d(0.6, 0, -0.8), -0.8 * 1.7});
+    const auto K = testing::SmallCamera(320, 240);
+    const TsdfVolume volume = Fuse(scene, K);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    RaycastOptions bracket_all;
+    bracket_all.interpolate_flat_voxels = 0.f;
+    const RaycastOptions defaults;
+    const RaycastImage a = Raycast(volume, K, pose), b = Raycast(volume, K, pose, bracket_all);
+    EXPECT_GT(a.interpolated, 0.3 * K.width * K.height);  // the point of it
+    EXPECT_EQ(b.interpolated, 0u);
+    EXPECT_LT(a.march_steps, b.march_steps);
+    const Errors ab = Compare(a.depth, b.depth);
+    EXPECT_GT(ab.both, 0.9 * K.width * K.height);
+    EXPECT_LE(ab.p99, 0.25 * defaults.interpolate_flat_voxels * kVoxel) << "median " << ab.median;
+    double worst = 0;
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 0; u < K.width; ++u) {
+            if (a.depth(v, u) > 0 && b.depth(v, u) > 0)
+                worst = std::max(worst, std::abs(double(a.depth(v, u)) - b.depth(v, u)));
+        }
+    }
+    EXPECT_LE(worst, defaults.interpolate_flat_voxels * kVoxel);
+    const DepthImage truth = scene.Render(K, pose);
+    ExpectNoWorseAgainstTheTruth(a.depth, b.depth, truth, 0.02 * kVoxel);
+    // Along the ridge (its image column at every row, +-3 px), no worse than the brackets.
+    double ridge_a = 0, ridge_b = 0;
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 1; u + 1 < K.width; ++u) {
+            // The ridge is where the truth's 1/z has a kink: a second difference well off zero.
+            const double k = 2.0 / truth(v, u) - 1.0 / truth(v, u - 1) - 1.0 / truth(v, u + 1);
+            if (!(truth(v, u - 1) > 0 && truth(v, u) > 0 && truth(v, u + 1) > 0) ||
+                std::abs(k) < 1e-4 || NearSilhouette(truth, v, u))
+                continue;
+            for (int du = -3; du <= 3; ++du) {
+                const int x = std::clamp(u + du, 0, K.width - 1);
+                if (a.depth(v, x) > 0)
+                    ridge_a = std::max(ridge_a, std::abs(double(a.depth(v, x)) - truth(v, x)));
+                if (b.depth(v, x) > 0)
+                    ridge_b = std::max(ridge_b, std::abs(double(b.depth(v, x)) - truth(v, x)));
+            }
+        }
+    }
+    EXPECT_GT(ridge_b, 0.0);  // the ridge was found
+    EXPECT_LE(ridge_a, ridge_b + 0.05 * kVoxel);
 }
 
 TEST(TsdfRaycaster, DenseLeafIndexAgreesWithTreeProbes) {
@@ -371,6 +433,9 @@ TEST(TsdfRaycaster, BadInputIsRejected) {
     EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
     o = {};
     o.far_m = 0.01f;
+    EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
+    o = {};
+    o.interpolate_flat_voxels = -0.1f;
     EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
     o = {};
     o.color = true;  // the volume has no colour grid
