@@ -326,6 +326,10 @@ class RayMarcher {
                     }
                 }
             }
+            // Each corner's offset in its leaf, per axis.
+            const int ox[2] = {(x & 7) << 6, ((x + 1) & 7) << 6},
+                      oy[2] = {(y & 7) << 3, ((y + 1) & 7) << 3}, oz[2] = {z & 7, (z + 1) & 7};
+#pragma GCC unroll 8
             for (int i = 0; i < 8; ++i) {
                 const int ix = i >> 2, iy = (i >> 1) & 1, iz = i & 1;
                 const LeafRef& r = refs[(sx & ix) << 2 | (sy & iy) << 1 | (sz & iz)];
@@ -334,7 +338,7 @@ class RayMarcher {
                     c[i] = 0.f;
                     continue;
                 }
-                const int n = LeafOffset(x + ix, y + iy, z + iz);
+                const int n = ox[ix] | oy[iy] | oz[iz];
                 seen[i] = Seen(r, n);
                 c[i] = r.tsdf[n];
             }
@@ -816,41 +820,10 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         *z_hi = std::min(tile_far_[t], far_m);
         return *z_lo <= *z_hi;
     };
-    // The hit of pixel (u, v) predicted from the corners c (z-depth, m; 0 = miss) of the grid cell
-    // around it, (au, av) its position in the cell, searched in [z_lo, z_hi]: 0 if all 4 corners
-    // miss; else the nearest surface the corners saw, bracketed around its predicted depth; else
-    // a march.
-    const auto resolve = [&](Task& t, int u, int v, const float c[4], float au, float av,
-                             float z_lo, float z_hi) -> float {
-        float lo = kInf, hi = 0.f;
-        for (int i = 0; i < 4; ++i) {
-            if (c[i] > 0.f) lo = std::min(lo, c[i]);
-            hi = std::max(hi, c[i]);
-        }
-        // All 4 corners miss: so does this ray, but for a surface smaller than the grid spacing
-        // (see coarse_to_fine).
-        if (hi <= 0.f) return 0.f;
-        // The nearest surface the corners saw: the hits within a few voxels of the nearest. 1/z
-        // is bilinear in the pixel over a plane, so interpolating their 1/z predicts this
-        // pixel's hit on it.
-        const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
-        float inv = 0, wsum = 0, inv_any = 0;
-        int near = 0;
-        for (int i = 0; i < 4; ++i) {
-            if (!(c[i] > 0.f) || c[i] - lo > kCoarseSpreadVoxels * voxel_m * std::max(1.f, c[i]))
-                continue;
-            inv += w[i] / c[i];
-            wsum += w[i];
-            inv_any += 1.f / c[i];
-            ++near;
-        }
-        const bool one_surface = near == 4;
-        const float z_pred = wsum > 0.f ? wsum / inv : near / inv_any;
-        const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
-        const float h = 0.5f / D.norm();  // half a voxel along the ray
-        // Bracket the prediction within half a voxel; if both samples fall on one side, once
-        // more around their secant's root (at most two voxels away). A bracket means this pixel
-        // sees that surface.
+    // Brackets the crossing predicted at z_pred on the ray C + z D (h: half a voxel along it)
+    // within half a voxel; if both samples fall on one side, once more around their secant's root
+    // (at most two voxels away). A bracket means the ray sees that surface: its crossing, else 0.
+    const auto bracket = [&](Task& t, const Eigen::Vector3f& D, float h, float z_pred) -> float {
         float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
         for (int attempt = 0; attempt < 2; ++attempt) {
             if (!t.march.Trilinear(cam.C + za * D, &fa) || !t.march.Trilinear(cam.C + zb * D, &fb))
@@ -863,14 +836,59 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             za = z0 - h;
             zb = z0 + h;
         }
+        return 0.f;
+    };
+    // The hit of pixel (u, v) predicted from the corners c (z-depth, m; 0 = miss) of the grid cell
+    // around it, (au, av) its position in the cell, searched in [z_lo, z_hi]: 0 if all 4 corners
+    // miss; else the nearest surface the corners saw, bracketed around its predicted depth; else
+    // a march over that surface's depths, the farther surface the corners saw bracketed, and a
+    // march over the rest.
+    const auto resolve = [&](Task& t, int u, int v, const float c[4], float au, float av,
+                             float z_lo, float z_hi) -> float {
+        float lo = kInf, hi = 0.f;
+        for (int i = 0; i < 4; ++i) {
+            if (c[i] > 0.f) lo = std::min(lo, c[i]);
+            hi = std::max(hi, c[i]);
+        }
+        // All 4 corners miss: so does this ray, but for a surface smaller than the grid spacing
+        // (see coarse_to_fine).
+        if (hi <= 0.f) return 0.f;
+        // The nearest surface the corners saw: the hits within a few voxels of the nearest. 1/z
+        // is bilinear in the pixel over a plane, so interpolating their 1/z predicts this
+        // pixel's hit on it. The other hits are a farther surface.
+        const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
+        float inv[2] = {0, 0}, wsum[2] = {0, 0}, inv_any[2] = {0, 0}, near_hi = 0;
+        int count[2] = {0, 0};
+        for (int i = 0; i < 4; ++i) {
+            if (!(c[i] > 0.f)) continue;
+            const int far = c[i] - lo > kCoarseSpreadVoxels * voxel_m * std::max(1.f, c[i]);
+            if (!far) near_hi = std::max(near_hi, c[i]);
+            inv[far] += w[i] / c[i];
+            wsum[far] += w[i];
+            inv_any[far] += 1.f / c[i];
+            ++count[far];
+        }
+        const auto predict = [&](int k) {
+            return wsum[k] > 0.f ? wsum[k] / inv[k] : count[k] / inv_any[k];
+        };
+        const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
+        const float h = 0.5f / D.norm();  // half a voxel along the ray
+        float z = bracket(t, D, h, predict(0));
+        if (z > 0.f) return z;
+        // An edge or curvature: march over the nearest surface's depths (nothing lies nearer than
+        // the nearest corner's hit but a surface smaller than the grid spacing).
         const float margin = 2.f * voxel_m;  // >= 2 voxels along the ray
-        if (one_surface) {
-            const float z = cast(t, u, v, std::max(z_lo, lo - margin), std::min(z_hi, hi + margin));
+        const float z_from = std::max(z_lo, lo - margin),
+                    z_near_end = std::min(z_hi, near_hi + margin);
+        z = cast(t, u, v, z_from, z_near_end);
+        if (z > 0.f || z_near_end >= z_hi) return z;
+        // Past it: the farther surface the corners saw, else a march over the rest (from a margin
+        // before the first march's end, so that a crossing at the seam is not lost).
+        if (count[1] > 0) {
+            z = bracket(t, D, h, predict(1));
             if (z > 0.f) return z;
         }
-        // Several surfaces, or an edge: nothing lies nearer than the nearest corner's hit but a
-        // surface smaller than the grid spacing.
-        return cast(t, u, v, std::max(z_lo, lo - margin), z_hi);
+        return cast(t, u, v, std::max(z_from, z_near_end - margin), z_hi);
     };
     // Corners and position of pixel (u, v) in the cell of a grid of spacing s (n columns and m
     // rows, values g): corner indices into g in *idx.

@@ -29,8 +29,9 @@ struct RaycastOptions {
     /// that grid, then the rest from the 2-pixel grid. Such a pixel starts from the nearest
     /// surface the 4 grid points around it hit: it interpolates their 1/z (exact over a plane),
     /// brackets that depth within half a voxel with two trilinear samples and takes the secant,
-    /// marching only when the bracket fails (edges, curvature), and then from 2 voxels before the
-    /// nearest of those hits. About 4x fewer samples. Can miss a surface smaller than the 4-pixel
+    /// marching only when the bracket fails (edges, curvature): over the nearest surface's depths,
+    /// then, past a depth edge, after a bracket of the farther surface the points saw fails, over
+    /// the rest. About 4x fewer samples. Can miss a surface smaller than the 4-pixel
     /// coarse spacing in front of what the coarse rays see, or where all 4 of them miss. false =
     /// every ray marches from its tile's depth bound.
     bool coarse_to_fine = true;
