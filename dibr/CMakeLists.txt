@@ -11,7 +11,10 @@ vantage_add_library(NAME dibr
     pipeline.cpp
   PUBLIC_LIBS vantage::core vantage::raycast
   PRIVATE_LIBS opencv_imgproc TBB::tbb)
-# Lets GCC and Clang vectorize sqrt in the solver's loops (no errno is ever read).
+# Lets GCC and Clang vectorize sqrt (no errno is ever read) and the selects of the solver's
+# loops (no floating-point exception flag is ever read); neither changes a value. Contraction
+# to FMA stays off so that every CPU's clone of the kernels (tv_inpaint.cpp) rounds alike.
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(vantage_dibr PRIVATE -fno-math-errno)
+  target_compile_options(vantage_dibr PRIVATE -fno-math-errno -fno-trapping-math
+                                              -ffp-contract=off)
 endif()

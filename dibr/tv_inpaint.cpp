@@ -23,6 +23,19 @@
 #define VANTAGE_IVDEP
 #endif
 
+// The iteration and gap kernels are compiled twice, for x86-64-v3 (AVX2: 8 floats a vector)
+// and for the baseline x86-64 (SSE2: 4), and the dynamic loader picks the clone the CPU runs
+// (GCC function multiversioning), so one binary runs everywhere. The build keeps ISO floating
+// point (no FMA contraction, no reassociation), the kernels are elementwise and their sums run
+// over a fixed number of lanes, so both clones give bit-identical results. Defining
+// VANTAGE_NO_SIMD_CLONES builds the baseline only.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(VANTAGE_NO_SIMD_CLONES)
+#define VANTAGE_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define VANTAGE_SIMD_CLONES
+#endif
+
 namespace vantage {
 
 using dibr_internal::Band;
@@ -91,15 +104,33 @@ inline double Huber(double r, double alpha) {
     return r <= alpha ? r * r / (2 * alpha) : r - alpha / 2;
 }
 
+// Calls f(j0, j1) on consecutive ranges of the n spans: in parallel chunks, or once for all.
+// The kernels loop over their range themselves, so a span costs no call of its own.
 template <typename F>
 void ForSpans(int n, bool parallel, F&& f) {
     if (parallel) {
-        tbb::parallel_for(tbb::blocked_range<int>(0, n, 32), [&](const tbb::blocked_range<int>& r) {
-            for (int j = r.begin(); j != r.end(); ++j) f(j);
-        });
-    } else {
-        for (int j = 0; j < n; ++j) f(j);
+        tbb::parallel_for(tbb::blocked_range<int>(0, n, 16),
+                          [&](const tbb::blocked_range<int>& r) { f(r.begin(), r.end()); });
+    } else if (n > 0) {
+        f(0, n);
     }
+}
+
+// Lanes of the gap kernels' partial sums: one AVX2 vector, two SSE2 vectors.
+using dibr_internal::kLanes;
+inline float SumLanes(const float (&v)[kLanes]) {
+    return ((v[0] + v[4]) + (v[1] + v[5])) + ((v[2] + v[6]) + (v[3] + v[7]));
+}
+
+// Calls terms(i, k) for i in [i0, i1), k the lane whose partial sum i adds to: whole vectors
+// of kLanes first (each lane its own sum, so the loop vectorizes), then the rest in lane 0.
+template <typename F>
+__attribute__((always_inline)) inline void ForLanes(int i0, int i1, F&& terms) {
+    int i = i0;
+    for (; i + kLanes <= i1; i += kLanes) {
+        for (int k = 0; k < kLanes; ++k) terms(i + k, k);
+    }
+    for (; i < i1; ++i) terms(i, 0);
 }
 
 // Chambolle-Pock 2011, Alg. 1 (theta = 1) on one band, C coupled channels.
@@ -109,9 +140,9 @@ struct BandSolver {
     const std::size_t n;
     explicit BandSolver(Band& band) : b(band), n(static_cast<std::size_t>(band.size)) {}
 
-    // p <- proj_{|p| <= g}((p + sigma grad ubar) * shrink): the weighted Huber prox of F*.
-    __attribute__((noinline)) void DualSpan(int j) {
-        const dibr_internal::DualSpan sp = b.dual[j];
+    // p <- proj_{|p| <= g}((p + sigma grad ubar) * shrink): the weighted Huber prox of F*, on
+    // dual spans [j0, j1).
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualSpans(int j0, int j1) {
         float* __restrict px[C];
         float* __restrict py[C];
         const float* __restrict ub[C];
@@ -124,63 +155,71 @@ struct BandSolver {
         const float* __restrict sy = b.sy.data();
         const float* __restrict sh = b.shrink.data();
         const float* __restrict rad = b.radius.data();
-        const int down = sp.down;
-        // The arrays never alias (distinct channels and variables); tell the vectorizer so.
-        VANTAGE_IVDEP
-        for (int i = sp.i0; i < sp.i1; ++i) {
-            float qx[C], qy[C];
-            float n2 = 0.f;
-            for (int c = 0; c < C; ++c) {
-                qx[c] = (px[c][i] + sx[i] * (ub[c][i + 1] - ub[c][i])) * sh[i];
-                qy[c] = (py[c][i] + sy[i] * (ub[c][i + down] - ub[c][i])) * sh[i];
-                n2 += qx[c] * qx[c] + qy[c] * qy[c];
-            }
-            const float g = rad[i];
-            const float s =
-                g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
-            for (int c = 0; c < C; ++c) {
-                px[c][i] = qx[c] * s;
-                py[c][i] = qy[c] * s;
-            }
-        }
-    }
-
-    // u <- clamp(prox_G(u + tau div p)) on the box, ubar <- 2 u_new - u. Returns
-    // max |u_new - u| when kChange.
-    template <bool kData, bool kChange>
-    __attribute__((noinline)) float PrimalSpan(int j) {
-        const dibr_internal::PrimalSpan sp = b.primal[j];
-        const dibr_internal::BandComponent& comp = b.components[sp.component];
-        const float* __restrict tau = b.tau.data();
-        const float* __restrict c1 = kData ? b.c1.data() : nullptr;
-        const int up = sp.up;
-        float change = 0.f;
-        for (int c = 0; c < C; ++c) {
-            const float* __restrict px = b.px.data() + c * n;
-            const float* __restrict py = b.py.data() + c * n;
-            float* __restrict u = b.u.data() + c * n;
-            float* __restrict ub = b.ubar.data() + c * n;
-            const float* __restrict c2 = kData ? b.c2.data() + c * n : nullptr;
-            const float lo = comp.lo[c], hi = comp.hi[c];
+        for (int j = j0; j < j1; ++j) {
+            const dibr_internal::DualSpan sp = b.dual[j];
+            const int down = sp.down;
+            // The arrays never alias (distinct channels and variables); tell the vectorizer so.
             VANTAGE_IVDEP
             for (int i = sp.i0; i < sp.i1; ++i) {
-                const float div = px[i] - px[i - 1] + py[i] - py[i + up];
-                float v = u[i] + tau[i] * div;
-                if constexpr (kData) v = v * c1[i] + c2[i];
-                v = std::min(std::max(v, lo), hi);
-                if constexpr (kChange) change = std::max(change, std::abs(v - u[i]));
-                ub[i] = 2.f * v - u[i];
-                u[i] = v;
+                float qx[C], qy[C];
+                float n2 = 0.f;
+                for (int c = 0; c < C; ++c) {
+                    qx[c] = (px[c][i] + sx[i] * (ub[c][i + 1] - ub[c][i])) * sh[i];
+                    qy[c] = (py[c][i] + sy[i] * (ub[c][i + down] - ub[c][i])) * sh[i];
+                    n2 += qx[c] * qx[c] + qy[c] * qy[c];
+                }
+                const float g = rad[i];
+                const float s =
+                    g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
+                for (int c = 0; c < C; ++c) {
+                    px[c][i] = qx[c] * s;
+                    py[c][i] = qy[c] * s;
+                }
             }
         }
-        return change;
     }
 
-    // Fenchel-Young terms of F at the nodes of dual span j: F(z) = g h_alpha(|z|),
+    // u <- clamp(prox_G(u + tau div p)) on the box, ubar <- 2 u_new - u, on primal spans
+    // [j0, j1). A span may hold fixed pixels between its variables: their tau is 0, so they
+    // keep u (and ubar = u) exactly and never pass through the clamp. Writes max |u_new - u|
+    // per span to span_change when kChange.
+    template <bool kData, bool kChange>
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void PrimalSpans(int j0, int j1) {
+        const float* __restrict tau = b.tau.data();
+        const float* __restrict c1 = kData ? b.c1.data() : nullptr;
+        for (int j = j0; j < j1; ++j) {
+            const dibr_internal::PrimalSpan sp = b.primal[j];
+            const dibr_internal::BandComponent& comp = b.components[sp.component];
+            const int up = sp.up;
+            float change = 0.f;
+            for (int c = 0; c < C; ++c) {
+                const float* __restrict px = b.px.data() + c * n;
+                const float* __restrict py = b.py.data() + c * n;
+                float* __restrict u = b.u.data() + c * n;
+                float* __restrict ub = b.ubar.data() + c * n;
+                const float* __restrict c2 = kData ? b.c2.data() + c * n : nullptr;
+                const float lo = comp.lo[c], hi = comp.hi[c];
+                VANTAGE_IVDEP
+                for (int i = sp.i0; i < sp.i1; ++i) {
+                    const float div = px[i] - px[i - 1] + py[i] - py[i + up];
+                    float v = u[i] + tau[i] * div;
+                    if constexpr (kData) v = v * c1[i] + c2[i];
+                    v = tau[i] > 0.f ? std::min(std::max(v, lo), hi) : u[i];
+                    if constexpr (kChange) change = std::max(change, std::abs(v - u[i]));
+                    ub[i] = 2.f * v - u[i];
+                    u[i] = v;
+                }
+            }
+            if constexpr (kChange) b.span_change[j] = change;
+        }
+    }
+
+    // Fenchel-Young terms of F at the nodes of dual spans [j0, j1): F(z) = g h_alpha(|z|),
     // F*(p) = alpha |p|^2 / (2 g) on |p| <= g. Branch-free float terms (each >= 0 up to
     // rounding) summed per span, spans summed in double: it vectorizes like the iteration.
-    __attribute__((noinline)) void DualGap(int j, float alpha, const float* PX, const float* PY) {
-        const dibr_internal::DualSpan sp = b.dual[j];
+    // Inactive nodes inside a span have g = 0 and p = 0: their terms are 0.
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualGaps(
+        int j0, int j1, float alpha, const float* PX, const float* PY) {
         const float* __restrict uu[C];
         const float* __restrict px[C];
         const float* __restrict py[C];
@@ -194,65 +233,84 @@ struct BandSolver {
         const float* __restrict rad = b.radius.data();
         const float inv_2a = alpha > 0.f ? 0.5f / alpha : 0.f;
         const float half_a = 0.5f * alpha;
-        const int down = sp.down;
-        float energy = 0.f, gap = 0.f;
-        for (int i = sp.i0; i < sp.i1; ++i) {
-            const float g = rad[i];
-            // sx, sy > 0 exactly where the difference exists at an active node with g > 0.
-            const bool ex = sx[i] > 0.f, ey = sy[i] > 0.f;
-            float z2 = 0.f, zp = 0.f, pp = 0.f;
-            for (int c = 0; c < C; ++c) {
-                const float zx = ex ? uu[c][i + 1] - uu[c][i] : 0.f;
-                const float zy = ey ? uu[c][i + down] - uu[c][i] : 0.f;
-                z2 += zx * zx + zy * zy;
-                zp += zx * px[c][i] + zy * py[c][i];
-                pp += px[c][i] * px[c][i] + py[c][i] * py[c][i];
-            }
-            const float r = std::sqrt(z2);
-            const float m = std::min(r, alpha);
-            const float h = g * (m * m * inv_2a + r - m);  // g h_alpha(r), branch-free
-            const float fs = g > 0.f ? half_a * pp / g : 0.f;
-            energy += h;
-            gap += h + fs - zp;
+        for (int j = j0; j < j1; ++j) {
+            const dibr_internal::DualSpan sp = b.dual[j];
+            const int down = sp.down;
+            // Loads are unconditional (every node's right and lower neighbours are stored) and
+            // choices are selects, so the loop vectorizes; kLanes partial sums, one per lane,
+            // keep the sum's order fixed whatever the vector width.
+            float energy[kLanes] = {}, gap[kLanes] = {};
+            const auto terms = [&](int i, int k) {
+                const float g = rad[i];
+                // sx, sy > 0 exactly where the difference exists at an active node with g > 0.
+                const bool ex = sx[i] > 0.f, ey = sy[i] > 0.f;
+                float z2 = 0.f, zp = 0.f, pp = 0.f;
+                for (int c = 0; c < C; ++c) {
+                    const float dx = uu[c][i + 1] - uu[c][i], dy = uu[c][i + down] - uu[c][i];
+                    const float zx = ex ? dx : 0.f;
+                    const float zy = ey ? dy : 0.f;
+                    z2 += zx * zx + zy * zy;
+                    zp += zx * px[c][i] + zy * py[c][i];
+                    pp += px[c][i] * px[c][i] + py[c][i] * py[c][i];
+                }
+                const float r = std::sqrt(z2);
+                const float m = std::min(r, alpha);
+                const float h = g * (m * m * inv_2a + r - m);  // g h_alpha(r), branch-free
+                const float q = half_a * pp / std::max(g, std::numeric_limits<float>::min());
+                const float fs = g > 0.f ? q : 0.f;
+                energy[k] += h;
+                gap[k] += h + fs - zp;
+            };
+            ForLanes(sp.i0, sp.i1, terms);
+            b.dual_energy[j] = SumLanes(energy);
+            b.dual_gap[j] = SumLanes(gap);
         }
-        b.dual_energy[j] = energy;
-        b.dual_gap[j] = gap;
     }
 
-    // Fenchel-Young terms of G at the variables of primal span j (all variables), w = div p.
+    // Fenchel-Young terms of G at the variables of primal spans [j0, j1), w = div p; the
+    // fixed pixels inside a span (tau = 0) add nothing.
     template <bool kData>
-    __attribute__((noinline)) void PrimalGap(int j, const float* PX, const float* PY) {
-        const dibr_internal::PrimalSpan sp = b.primal[j];
-        const dibr_internal::BandComponent& comp = b.components[sp.component];
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void PrimalGaps(int j0,
+                                                                  int j1,
+                                                                  const float* PX,
+                                                                  const float* PY) {
         const float* __restrict lam = b.lambda.data();
-        float energy = 0.f, gap = 0.f;
-        for (int c = 0; c < C; ++c) {
-            const float* __restrict px = PX + c * n;
-            const float* __restrict py = PY + c * n;
-            const float* __restrict uu = b.u.data() + c * n;
-            const float* __restrict ff = b.f.data() + c * n;
-            const float lo = comp.lo[c], hi = comp.hi[c];
-            for (int i = sp.i0; i < sp.i1; ++i) {
-                const float w = px[i] - px[i - 1] + py[i] - py[i + sp.up];
-                const float u = uu[i];
-                // G = indicator of the box (the maximum principle): G*(w) = max(w lo, w hi).
-                const float box = w > 0.f ? w * (hi - u) : w * (lo - u);
-                if constexpr (kData) {
-                    // G(u) = lam/2 (u - f)^2 on the box; G*(w) = its max over the box.
-                    const float l = lam[i];
-                    const float f = ff[i];
-                    const float us = std::min(std::max(f + w / std::max(l, 1e-30f), lo), hi);
-                    const float gs = w * us - 0.5f * l * (us - f) * (us - f);
-                    const float gu = 0.5f * l * (u - f) * (u - f);
-                    energy += l > 0.f ? gu : 0.f;
-                    gap += l > 0.f ? gu + gs - u * w : box;
-                } else {
-                    gap += box;
-                }
+        const float* __restrict tau = b.tau.data();
+        for (int j = j0; j < j1; ++j) {
+            const dibr_internal::PrimalSpan sp = b.primal[j];
+            const dibr_internal::BandComponent& comp = b.components[sp.component];
+            float energy[kLanes] = {}, gap[kLanes] = {};
+            for (int c = 0; c < C; ++c) {
+                const float* __restrict px = PX + c * n;
+                const float* __restrict py = PY + c * n;
+                const float* __restrict uu = b.u.data() + c * n;
+                const float* __restrict ff = b.f.data() + c * n;
+                const float lo = comp.lo[c], hi = comp.hi[c];
+                const auto terms = [&](int i, int k) {
+                    const float w = px[i] - px[i - 1] + py[i] - py[i + sp.up];
+                    const float u = uu[i];
+                    const bool var = tau[i] > 0.f;
+                    // G = indicator of the box (the maximum principle): G*(w) = max(w lo, w hi).
+                    const float bh = w * (hi - u), bl = w * (lo - u);
+                    const float box = var ? (w > 0.f ? bh : bl) : 0.f;
+                    if constexpr (kData) {
+                        // G(u) = lam/2 (u - f)^2 on the box; G*(w) = its max over the box.
+                        const float l = lam[i];
+                        const float f = ff[i];
+                        const float us = std::min(std::max(f + w / std::max(l, 1e-30f), lo), hi);
+                        const float gs = w * us - 0.5f * l * (us - f) * (us - f);
+                        const float gu = 0.5f * l * (u - f) * (u - f);
+                        energy[k] += l > 0.f ? gu : 0.f;
+                        gap[k] += l > 0.f ? gu + gs - u * w : box;
+                    } else {
+                        gap[k] += box;
+                    }
+                };
+                ForLanes(sp.i0, sp.i1, terms);
             }
+            b.primal_energy[j] = SumLanes(energy);
+            b.primal_gap[j] = SumLanes(gap);
         }
-        b.primal_energy[j] = energy;
-        b.primal_gap[j] = gap;
     }
 
     // Energy of the band and the primal-dual gap P(u) - D(p), summed in span order. The gap is
@@ -261,12 +319,12 @@ struct BandSolver {
     void GapAt(bool parallel, bool data, float alpha, const float* PX, const float* PY,
                double* energy, double* gap) {
         ForSpans(static_cast<int>(b.dual.size()), parallel,
-                 [&](int j) { DualGap(j, alpha, PX, PY); });
-        ForSpans(static_cast<int>(b.primal.size()), parallel, [&](int j) {
+                 [&](int j0, int j1) { DualGaps(j0, j1, alpha, PX, PY); });
+        ForSpans(static_cast<int>(b.primal.size()), parallel, [&](int j0, int j1) {
             if (data) {
-                PrimalGap<true>(j, PX, PY);
+                PrimalGaps<true>(j0, j1, PX, PY);
             } else {
-                PrimalGap<false>(j, PX, PY);
+                PrimalGaps<false>(j0, j1, PX, PY);
             }
         });
         *energy = std::accumulate(b.dual_energy.begin(), b.dual_energy.end(), 0.0) +
@@ -284,23 +342,38 @@ struct BandSolver {
         const int nd = static_cast<int>(b.dual.size()), np = static_cast<int>(b.primal.size());
         const bool parallel = b.size >= o.parallel_min_pixels;
         const bool data = o.lambda > 0.f;
-        std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         ComponentStats st;
+        // A variable without any weighted edge (tau = 0) is skipped by the primal step: put it
+        // in the box once, where the step's clamp would have put it.
+        for (const dibr_internal::PrimalSpan& sp : b.primal) {
+            const dibr_internal::BandComponent& comp = b.components[sp.component];
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                if (!b.var[i] || b.tau[i] > 0.f) continue;
+                for (int c = 0; c < C; ++c) {
+                    float& u = b.u[c * n + i];
+                    u = std::min(std::max(u, comp.lo[c]), comp.hi[c]);
+                }
+            }
+        }
+        std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         for (int it = 1; it <= o.max_iterations; ++it) {
-            ForSpans(nd, parallel, [&](int j) { DualSpan(j); });
+            ForSpans(nd, parallel, [&](int j0, int j1) { DualSpans(j0, j1); });
             const bool check = it % o.check_every == 0 || it == o.max_iterations;
             float change = std::numeric_limits<float>::infinity();
             if (check && o.change_tolerance > 0.f) {
-                ForSpans(np, parallel, [&](int j) {
-                    b.span_change[j] =
-                        data ? PrimalSpan<true, true>(j) : PrimalSpan<false, true>(j);
+                ForSpans(np, parallel, [&](int j0, int j1) {
+                    if (data) {
+                        PrimalSpans<true, true>(j0, j1);
+                    } else {
+                        PrimalSpans<false, true>(j0, j1);
+                    }
                 });
                 change =
                     np > 0 ? *std::max_element(b.span_change.begin(), b.span_change.end()) : 0.f;
             } else if (data) {
-                ForSpans(np, parallel, [&](int j) { PrimalSpan<true, false>(j); });
+                ForSpans(np, parallel, [&](int j0, int j1) { PrimalSpans<true, false>(j0, j1); });
             } else {
-                ForSpans(np, parallel, [&](int j) { PrimalSpan<false, false>(j); });
+                ForSpans(np, parallel, [&](int j0, int j1) { PrimalSpans<false, false>(j0, j1); });
             }
             st.iterations = it;
             if (!check) continue;

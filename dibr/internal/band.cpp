@@ -26,7 +26,7 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
         const SpanRow& r = band->rows[k];
         if (r.y < 0 || r.y >= H) continue;
         bx0 = std::min(bx0, std::max(r.x0, 0));
-        bx1 = std::max(bx1, std::min(r.x1, W));
+        bx1 = std::max(bx1, std::min(r.x1 - (kLanes - 1), W));  // the stored pixels, no slack
         by0 = std::min(by0, r.y);
         by1 = std::max(by1, r.y + 1);
     }
@@ -274,7 +274,7 @@ bool AppendComponent(const BandInputs& in,
         SpanRow r;
         r.y = y;
         r.x0 = st.lo;
-        r.x1 = st.hi + 1;
+        r.x1 = st.hi + kLanes;  // kLanes - 1 columns of slack
         r.base = size - st.lo;
         r.dual_x0 = nd.empty() ? 0 : nd.lo;
         r.dual_x1 = nd.empty() ? 0 : nd.hi + 1;
@@ -378,7 +378,13 @@ void Finalize(float step_scale,
     const std::size_t n = static_cast<std::size_t>(band->size);
     const int C = band->channels;
     // Planar channels.
-    for (auto* v : {&band->u, &band->ubar, &band->px, &band->py}) v->assign(n * C, 0.f);
+    // The nodes a span is rounded up over read u at i + down, and the rounded-up pixels read p
+    // at i + up, possibly outside the rows next to theirs: a tail of zeros a row wide keeps
+    // those reads inside the arrays (their results are discarded: zero radius, zero tau).
+    int widest = 0;
+    for (const SpanRow& r : band->rows) widest = std::max(widest, r.x1 - r.x0);
+    const std::size_t tail = static_cast<std::size_t>(widest + kLanes);
+    for (auto* v : {&band->u, &band->ubar, &band->px, &band->py}) v->assign(n * C + tail, 0.f);
     std::vector<float> f(n * C);
     for (std::size_t i = 0; i < n; ++i) {
         for (int c = 0; c < C; ++c) {
@@ -422,34 +428,46 @@ void Finalize(float step_scale,
             }
         }
         // The kernels iterate only runs of active nodes and of variables: a row of a ring or of
-        // a large component spans much more than its variables. Dual runs separated by at most
-        // kDualGap inactive nodes are merged (inactive nodes keep p = 0: zero radius); primal
-        // runs are exact, since a fixed pixel must never pass through the box clamp.
-        constexpr int kDualGap = 3;
+        // a large component spans much more than its variables. Runs at most kMergeGap apart
+        // are merged (inactive nodes keep p = 0: zero radius; fixed pixels keep their value:
+        // zero tau), and each span is rounded up to whole vectors over the row's inactive
+        // nodes, fixed pixels and slack, so no scalar remainder loop runs.
+        const auto round_up = [](int open, int end, int row_end) {
+            const int rounded = open + (end - open + kLanes - 1) / kLanes * kLanes;
+            return std::min(rounded, row_end);
+        };
         for (int k = comp.row_begin; k + 1 < comp.row_end; ++k) {
             const SpanRow& r = band->rows[k];
             const int down = band->rows[k + 1].base - r.base;
+            const int row_end = r.base + r.x1 - 1;  // nodes read u at i + 1
             int open = -1, last = -1;
             for (int i = r.base + r.dual_x0; i < r.base + r.dual_x1; ++i) {
                 if (band->radius[i] <= 0.f) continue;
-                if (open >= 0 && i - last > kDualGap + 1) {
-                    band->dual.push_back({open, last + 1, down});
+                if (open >= 0 && i - last > kMergeGap + 1) {
+                    band->dual.push_back({open, round_up(open, last + 1, row_end), down});
                     open = -1;
                 }
                 if (open < 0) open = i;
                 last = i;
             }
-            if (open >= 0) band->dual.push_back({open, last + 1, down});
+            if (open >= 0) band->dual.push_back({open, round_up(open, last + 1, row_end), down});
             if (k == comp.row_begin) continue;
             const int up = band->rows[k - 1].base - r.base;
             open = -1;
-            for (int i = r.base + r.primal_x0; i <= r.base + r.primal_x1; ++i) {
-                const bool v = i < r.base + r.primal_x1 && band->var[i];
-                if (v && open < 0) open = i;
-                if (!v && open >= 0) {
-                    band->primal.push_back({open, i, up, static_cast<int>(ci)});
+            last = -1;
+            for (int i = r.base + r.primal_x0; i < r.base + r.primal_x1; ++i) {
+                if (!band->var[i]) continue;
+                if (open >= 0 && i - last > kMergeGap + 1) {
+                    band->primal.push_back(
+                        {open, round_up(open, last + 1, r.base + r.x1), up, static_cast<int>(ci)});
                     open = -1;
                 }
+                if (open < 0) open = i;
+                last = i;
+            }
+            if (open >= 0) {
+                band->primal.push_back(
+                    {open, round_up(open, last + 1, r.base + r.x1), up, static_cast<int>(ci)});
             }
         }
     }

@@ -16,8 +16,10 @@
 /// Dual node i (the forward-difference gradient at pixel i) is active when it touches a
 /// variable; inactive nodes have radius 0, so their dual stays 0 and they contribute nothing.
 /// A stored row of a ring-shaped or large component covers much more than its variables (the
-/// inside of the ring), so the kernels' span lists hold only the runs of active nodes (runs a
-/// few nodes apart merged) and the exact runs of variables: fixed pixels are never updated.
+/// inside of the ring), so the kernels' span lists hold only the runs of active nodes and of
+/// variables, runs at most kMergeGap apart merged and each span rounded up to whole vectors.
+/// The inactive nodes and fixed pixels a span takes in are left as they are: zero radius keeps
+/// p = 0, zero tau keeps u (the primal step never clamps a fixed pixel into the box).
 
 #include <cstdint>
 #include <opencv2/core.hpp>
@@ -26,6 +28,14 @@
 namespace vantage::dibr_internal {
 
 constexpr int kMaxChannels = 4;
+
+/// The kernels' vector width in floats (AVX2). Every stored row has kLanes - 1 columns of
+/// slack on its right, so that a span can end on a whole vector: the rounded-up nodes are
+/// inactive and the rounded-up pixels fixed, which the steps leave as they are.
+constexpr int kLanes = 8;
+/// Runs of active nodes (or of variables) in a row that are at most this many nodes (pixels)
+/// apart are iterated as one span: a span's set-up costs about as much as that many lanes.
+constexpr int kMergeGap = 16;
 
 /// A closed column interval, empty when lo > hi.
 struct ColumnInterval {
@@ -42,7 +52,8 @@ struct ColumnInterval {
 /// One stored row of a component. Image x in [x0, x1) is stored at base + x.
 struct SpanRow {
     int y = 0;                         // image row (may be -1 or height: padding)
-    int x0 = 0, x1 = 0;                // stored image columns (may reach -1 and width: padding)
+    int x0 = 0, x1 = 0;                // stored image columns (may reach -1 and width: padding,
+                                       // and kLanes - 1 columns of slack beyond the right end)
     int base = 0;                      // storage index of (y, 0), possibly negative
     int dual_x0 = 0, dual_x1 = 0;      // nodes iterated by the dual step
     int primal_x0 = 0, primal_x1 = 0;  // pixels iterated by the primal step (all variables)
@@ -97,7 +108,8 @@ struct Band {
     std::vector<float> radius;       // g at active nodes, else 0 (|p| <= radius)
     std::vector<float> sx, sy;       // dual steps of the x / y differences (0: no edge)
     std::vector<float> shrink;       // Huber prox factor 1 / (1 + sigma alpha / g)
-    std::vector<float> tau;          // primal step (0: fixed pixel)
+    std::vector<float> tau;          // primal step (0: fixed pixel, or a variable without any
+                                     // weighted edge, which stays where the box put it)
     std::vector<float> lambda;       // data weight of known variables, else 0
     std::vector<float> c1, c2;       // data prox: u = v * c1 + c2 (c2 planar)
     std::vector<std::uint8_t> var;   // 1 = variable

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <opencv2/imgproc.hpp>
@@ -200,8 +201,9 @@ TEST(TvInpaint, NarrowBandEqualsFullImageOracle) {
 }
 
 // A ring stores the whole inside of its rows (one span per row) but must iterate only its
-// variables and the nodes that touch them, and still equal the oracle (the inside is known, with
-// values far outside the ring's box, and must never be touched).
+// variables and the nodes that touch them (spans merged over at most kMergeGap others and
+// rounded up to whole vectors), and still equal the oracle (the inside is known, with values
+// far outside the ring's box, and must never be touched).
 TEST(TvInpaint, RingIteratesOnlyItsBandAndEqualsFullImageOracle) {
     std::mt19937 rng(7);
     cv::Mat1f f = RandomImage(40, 36, &rng);
@@ -213,13 +215,36 @@ TEST(TvInpaint, RingIteratesOnlyItsBandAndEqualsFullImageOracle) {
     const dibr_internal::Band band = MakeBand(f, known, &comps);
     ASSERT_EQ(comps.boxes.size(), 1u);
     ASSERT_EQ(band.components.size(), 1u);  // not a constant boundary
-    std::int64_t primal = 0, dual = 0;
+    std::int64_t primal = 0, dual = 0, covered = 0;
+    std::vector<int> visits(band.size, 0);
     for (const auto& sp : band.primal) {
-        for (int i = sp.i0; i < sp.i1; ++i) EXPECT_TRUE(band.var[i]) << "fixed pixel " << i;
+        EXPECT_TRUE(band.var[sp.i0]) << "a span starts on a variable";
+        int fixed_run = 0;
+        for (int i = sp.i0; i < sp.i1; ++i) {
+            ++visits[i];
+            if (band.var[i]) {
+                ++covered;
+                fixed_run = 0;
+                continue;
+            }
+            // A fixed pixel inside a span has no step: the primal update passes it by.
+            EXPECT_EQ(band.tau[i], 0.f) << "fixed pixel " << i;
+            EXPECT_LE(++fixed_run, dibr_internal::kMergeGap) << "at " << i;
+        }
+        EXPECT_EQ((sp.i1 - sp.i0) % dibr_internal::kLanes, 0) << "whole vectors";
         primal += sp.i1 - sp.i0;
     }
-    for (const auto& sp : band.dual) dual += sp.i1 - sp.i0;
-    EXPECT_EQ(primal, comps.areas[0]);
+    EXPECT_EQ(covered, comps.areas[0]);  // every variable once
+    EXPECT_EQ(*std::max_element(visits.begin(), visits.end()), 1);
+    for (const auto& sp : band.dual) {
+        for (int i = sp.i0; i < sp.i1; ++i) {
+            if (band.radius[i] == 0.f) continue;
+            ++dual;
+        }
+        EXPECT_GT(band.radius[sp.i0], 0.f) << "a span starts on an active node";
+    }
+    // The iterated pixels are a small multiple of the ring's, far fewer than the rows hold.
+    EXPECT_LT(primal, 3 * comps.areas[0]);
     EXPECT_LT(dual, 3 * comps.areas[0]) << "stored " << band.size;
     EXPECT_GT(band.size, 2 * comps.areas[0]);  // the storage does hold the inside
 
