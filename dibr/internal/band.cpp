@@ -274,7 +274,10 @@ bool AppendComponent(const BandInputs& in,
         SpanRow r;
         r.y = y;
         r.x0 = st.lo;
-        r.x1 = st.hi + kLanes;  // kLanes - 1 columns of slack
+        // kLanes - 1 columns of slack: a span rounded up over them reads u at i + 1 here and,
+        // as this row holds the nodes above the next row's variables and the pixels below the
+        // previous row's nodes, u at i + down and p at i + up inside the neighbouring rows' slack.
+        r.x1 = st.hi + kLanes;
         r.base = size - st.lo;
         r.dual_x0 = nd.empty() ? 0 : nd.lo;
         r.dual_x1 = nd.empty() ? 0 : nd.hi + 1;
@@ -378,13 +381,7 @@ void Finalize(float step_scale,
     const std::size_t n = static_cast<std::size_t>(band->size);
     const int C = band->channels;
     // Planar channels.
-    // The nodes a span is rounded up over read u at i + down, and the rounded-up pixels read p
-    // at i + up, possibly outside the rows next to theirs: a tail of zeros a row wide keeps
-    // those reads inside the arrays (their results are discarded: zero radius, zero tau).
-    int widest = 0;
-    for (const SpanRow& r : band->rows) widest = std::max(widest, r.x1 - r.x0);
-    const std::size_t tail = static_cast<std::size_t>(widest + kLanes);
-    for (auto* v : {&band->u, &band->ubar, &band->px, &band->py}) v->assign(n * C + tail, 0.f);
+    for (auto* v : {&band->u, &band->ubar, &band->px, &band->py}) v->assign(n * C, 0.f);
     std::vector<float> f(n * C);
     for (std::size_t i = 0; i < n; ++i) {
         for (int c = 0; c < C; ++c) {

@@ -117,6 +117,64 @@ TEST(TvOperators, BandGradientAndDivergenceAreAdjoint) {
     }
 }
 
+// Spans are rounded up to whole vectors over inactive nodes, fixed pixels and each row's slack:
+// every read of a kernel (u at i + 1 and i + down, p at i - 1 and i + up) must stay inside the
+// band's storage (channel c of a planar array starts at c * size), and the rounded-up elements
+// must be ones the steps leave alone.
+TEST(TvOperators, RoundedSpansReadInsideTheStorageAndTouchNothingElse) {
+    std::mt19937 rng(12);
+    for (int trial = 0; trial < 20; ++trial) {
+        const int w = 9 + trial * 3, h = 7 + trial * 2;
+        const cv::Mat1f f = RandomImage(w, h, &rng);
+        cv::Mat1b hole = RandomHoles(w, h, &rng, 2 + trial % 7);
+        hole.col(w - 1).rowRange(0, h / 2) = 255;  // the right and bottom borders
+        hole.row(h - 1).colRange(w / 3, w) = 255;
+        const cv::Mat1b known = hole == 0;
+        dibr_internal::Components comps;
+        const dibr_internal::Band band = MakeBand(f, known, &comps);
+        const std::int64_t n = band.size;
+        for (const auto& sp : band.dual) {
+            ASSERT_EQ((sp.i1 - sp.i0) % dibr_internal::kLanes, 0);
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                ASSERT_GE(i, 0);
+                ASSERT_LT(i + 1, n) << "u at i + 1 (trial " << trial << ")";
+                ASSERT_GE(i + sp.down, 0);
+                ASSERT_LT(i + sp.down, n) << "u at i + down (trial " << trial << ")";
+            }
+        }
+        std::vector<int> visits(band.size, 0);
+        for (const auto& sp : band.primal) {
+            ASSERT_EQ((sp.i1 - sp.i0) % dibr_internal::kLanes, 0);
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                ASSERT_GE(i - 1, 0);
+                ASSERT_LT(i, n);
+                ASSERT_GE(i + sp.up, 0);
+                ASSERT_LT(i + sp.up, n) << "p at i + up (trial " << trial << ")";
+                ++visits[i];
+                if (!band.var[i]) {
+                    EXPECT_EQ(band.tau[i], 0.f) << "trial " << trial;
+                }
+            }
+        }
+        for (std::int64_t i = 0; i < n; ++i) {
+            ASSERT_LE(visits[i], 1) << "a pixel in two primal spans (trial " << trial << ")";
+            if (band.var[i]) {
+                EXPECT_EQ(visits[i], 1) << "a variable left out (trial " << trial << ")";
+            }
+        }
+        // Nodes visited by two dual spans would take two steps in one iteration.
+        std::vector<int> nodes(band.size, 0);
+        for (const auto& sp : band.dual) {
+            for (int i = sp.i0; i < sp.i1; ++i) ASSERT_EQ(++nodes[i], 1) << "trial " << trial;
+        }
+        for (std::int64_t i = 0; i < n; ++i) {
+            if (band.radius[i] > 0.f) {
+                EXPECT_EQ(nodes[i], 1) << "an active node left out (trial " << trial << ")";
+            }
+        }
+    }
+}
+
 TEST(TvInpaint, ImageWithoutHolesIsReturnedAsIs) {
     std::mt19937 rng(3);
     const cv::Mat1f f = RandomImage(32, 24, &rng);
