@@ -38,9 +38,10 @@ std::string ToString(DisocclusionMethod method);
 DisocclusionMethod ParseDisocclusionMethod(const std::string& name);
 
 struct DisocclusionOptions {
-    static TvInpaintOptions CappedTv(int max_iterations) {
+    static TvInpaintOptions CappedTv(int max_iterations, float huber_alpha = 0.f) {
         TvInpaintOptions o;
         o.max_iterations = max_iterations;
+        o.huber_alpha = huber_alpha;
         return o;
     }
 
@@ -54,7 +55,10 @@ struct DisocclusionOptions {
     // only smooth, and cost 4x the time for no better view (dibr/README.md, "Disocclusion: the
     // iteration cap").
     TvInpaintOptions depth_tv = CappedTv(50);  // depth solver (TV by default)
-    TvInpaintOptions color_tv = CappedTv(50);  // colour solver, values in 8-bit levels
+    // Colour solver, values in 8-bit levels: Huber-TV with alpha 8 levels / px, which fills
+    // texture smoothly where TV leaves flat patches: Middlebury holes +0.18 dB (teddy) and
+    // +0.14 dB (cones) over TV, SSIM up on both (dibr/README.md, "Disocclusion: Huber colour").
+    TvInpaintOptions color_tv = CappedTv(50, 8.f);
 
     /// @throws vantage::InvalidArgument naming the field.
     void Validate() const;
