@@ -344,18 +344,9 @@ struct BandSolver {
         const bool parallel = b.size >= o.parallel_min_pixels;
         const bool data = o.lambda > 0.f;
         ComponentStats st;
-        // A variable without any weighted edge (tau = 0) is skipped by the primal step: put it
-        // in the box once, where the step's clamp would have put it.
-        for (const dibr_internal::PrimalSpan& sp : b.primal) {
-            const dibr_internal::BandComponent& comp = b.components[sp.component];
-            for (int i = sp.i0; i < sp.i1; ++i) {
-                if (!b.var[i] || b.tau[i] > 0.f) continue;
-                for (int c = 0; c < C; ++c) {
-                    float& u = b.u[c * n + i];
-                    u = std::min(std::max(u, comp.lo[c]), comp.hi[c]);
-                }
-            }
-        }
+        // Every warm start lies in the box (push-pull and the coarse start are clamped to it, the
+        // cold start is its middle), so a variable the primal step passes by (tau = 0: no
+        // weighted edge) already is where the step's clamp would put it.
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         for (int it = 1; it <= o.max_iterations; ++it) {
             ForSpans(nd, parallel, [&](int j0, int j1) { DualSpans(j0, j1); });

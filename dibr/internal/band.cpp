@@ -26,7 +26,7 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
         const SpanRow& r = band->rows[k];
         if (r.y < 0 || r.y >= H) continue;
         bx0 = std::min(bx0, std::max(r.x0, 0));
-        bx1 = std::max(bx1, std::min(r.x1 - (kLanes - 1), W));  // the stored pixels, no slack
+        bx1 = std::max(bx1, std::min(r.x1, W));
         by0 = std::min(by0, r.y);
         by1 = std::max(by1, r.y + 1);
     }
@@ -274,17 +274,18 @@ bool AppendComponent(const BandInputs& in,
         SpanRow r;
         r.y = y;
         r.x0 = st.lo;
-        // kLanes - 1 columns of slack: a span rounded up over them reads u at i + 1 here and,
-        // as this row holds the nodes above the next row's variables and the pixels below the
-        // previous row's nodes, u at i + down and p at i + up inside the neighbouring rows' slack.
-        r.x1 = st.hi + kLanes;
+        r.x1 = st.hi + 1;
         r.base = size - st.lo;
         r.dual_x0 = nd.empty() ? 0 : nd.lo;
         r.dual_x1 = nd.empty() ? 0 : nd.hi + 1;
         r.primal_x0 = pr.empty() ? 0 : pr.lo;
         r.primal_x1 = pr.empty() ? 0 : pr.hi + 1;
         band->rows.push_back(r);
-        size += r.x1 - r.x0;
+        // kLanes - 1 slots of slack after the row: a span rounded up over them reads u at
+        // i + 1 here and, as this row holds the nodes above the next row's variables and the
+        // pixels below the previous row's nodes, u at i + down and p at i + up inside the
+        // neighbouring rows' slack. Slack stays zero: no radius, no tau.
+        size += r.x1 - r.x0 + kSlack;
     }
     band->size = size;
     comp.stored = size - first;
@@ -429,43 +430,43 @@ void Finalize(float step_scale,
         // are merged (inactive nodes keep p = 0: zero radius; fixed pixels keep their value:
         // zero tau), and each span is rounded up to whole vectors over the row's inactive
         // nodes, fixed pixels and slack, so no scalar remainder loop runs.
-        const auto round_up = [](int open, int end, int row_end) {
-            const int rounded = open + (end - open + kLanes - 1) / kLanes * kLanes;
-            return std::min(rounded, row_end);
+        // Runs of members of [begin, end) at most kMergeGap apart, each rounded up to whole
+        // vectors but not past cap.
+        const auto runs = [](int begin, int end, int cap, auto&& member, auto&& emit) {
+            int open = -1, last = -1;
+            const auto close = [&] {
+                const int rounded = open + (last + 1 - open + kLanes - 1) / kLanes * kLanes;
+                emit(open, std::min(rounded, cap));
+            };
+            for (int i = begin; i < end; ++i) {
+                if (!member(i)) continue;
+                if (open >= 0 && i - last > kMergeGap + 1) {
+                    close();
+                    open = -1;
+                }
+                if (open < 0) open = i;
+                last = i;
+            }
+            if (open >= 0) close();
         };
         for (int k = comp.row_begin; k + 1 < comp.row_end; ++k) {
             const SpanRow& r = band->rows[k];
             const int down = band->rows[k + 1].base - r.base;
-            const int row_end = r.base + r.x1 - 1;  // nodes read u at i + 1
-            int open = -1, last = -1;
-            for (int i = r.base + r.dual_x0; i < r.base + r.dual_x1; ++i) {
-                if (band->radius[i] <= 0.f) continue;
-                if (open >= 0 && i - last > kMergeGap + 1) {
-                    band->dual.push_back({open, round_up(open, last + 1, row_end), down});
-                    open = -1;
-                }
-                if (open < 0) open = i;
-                last = i;
-            }
-            if (open >= 0) band->dual.push_back({open, round_up(open, last + 1, row_end), down});
+            const int stored_end = r.base + r.x1 + kSlack;
+            runs(
+                r.base + r.dual_x0, r.base + r.dual_x1, stored_end - 1,  // nodes read u at i + 1
+                [&](int i) { return band->radius[i] > 0.f; },
+                [&](int i0, int i1) {
+                    band->dual.push_back({i0, i1, down});
+                });
             if (k == comp.row_begin) continue;
             const int up = band->rows[k - 1].base - r.base;
-            open = -1;
-            last = -1;
-            for (int i = r.base + r.primal_x0; i < r.base + r.primal_x1; ++i) {
-                if (!band->var[i]) continue;
-                if (open >= 0 && i - last > kMergeGap + 1) {
-                    band->primal.push_back(
-                        {open, round_up(open, last + 1, r.base + r.x1), up, static_cast<int>(ci)});
-                    open = -1;
-                }
-                if (open < 0) open = i;
-                last = i;
-            }
-            if (open >= 0) {
-                band->primal.push_back(
-                    {open, round_up(open, last + 1, r.base + r.x1), up, static_cast<int>(ci)});
-            }
+            runs(
+                r.base + r.primal_x0, r.base + r.primal_x1, stored_end,
+                [&](int i) { return band->var[i] != 0; },
+                [&](int i0, int i1) {
+                    band->primal.push_back({i0, i1, up, static_cast<int>(ci)});
+                });
         }
     }
     band->dual_energy.assign(band->dual.size(), 0.0);

@@ -29,10 +29,11 @@ namespace vantage::dibr_internal {
 
 constexpr int kMaxChannels = 4;
 
-/// The kernels' vector width in floats (AVX2). Every stored row has kLanes - 1 columns of
-/// slack on its right, so that a span can end on a whole vector: the rounded-up nodes are
-/// inactive and the rounded-up pixels fixed, which the steps leave as they are.
+/// The kernels' vector width in floats (AVX2). Every stored row is followed by kSlack slots
+/// of storage, so that a span can end on a whole vector: the rounded-up nodes are inactive and
+/// the rounded-up pixels fixed, which the steps leave as they are.
 constexpr int kLanes = 8;
+constexpr int kSlack = kLanes - 1;
 /// Runs of active nodes (or of variables) in a row that are at most this many nodes (pixels)
 /// apart are iterated as one span: a span's set-up costs about as much as that many lanes.
 constexpr int kMergeGap = 16;
@@ -52,8 +53,8 @@ struct ColumnInterval {
 /// One stored row of a component. Image x in [x0, x1) is stored at base + x.
 struct SpanRow {
     int y = 0;                         // image row (may be -1 or height: padding)
-    int x0 = 0, x1 = 0;                // stored image columns (may reach -1 and width: padding,
-                                       // and kLanes - 1 columns of slack beyond the right end)
+    int x0 = 0, x1 = 0;                // stored image columns (may reach -1 and width: padding);
+                                       // kSlack slots of slack follow at base + x1
     int base = 0;                      // storage index of (y, 0), possibly negative
     int dual_x0 = 0, dual_x1 = 0;      // nodes iterated by the dual step
     int primal_x0 = 0, primal_x1 = 0;  // pixels iterated by the primal step (all variables)
@@ -109,7 +110,7 @@ struct Band {
     std::vector<float> sx, sy;       // dual steps of the x / y differences (0: no edge)
     std::vector<float> shrink;       // Huber prox factor 1 / (1 + sigma alpha / g)
     std::vector<float> tau;          // primal step (0: fixed pixel, or a variable without any
-                                     // weighted edge, which stays where the box put it)
+                                     // weighted edge, which keeps its warm start: in the box)
     std::vector<float> lambda;       // data weight of known variables, else 0
     std::vector<float> c1, c2;       // data prox: u = v * c1 + c2 (c2 planar)
     std::vector<std::uint8_t> var;   // 1 = variable
