@@ -59,6 +59,12 @@ struct DisocclusionOptions {
     // texture smoothly where TV leaves flat patches: Middlebury holes +0.18 dB (teddy) and
     // +0.14 dB (cones) over TV, SSIM up on both (dibr/README.md, "Disocclusion: Huber colour").
     TvInpaintOptions color_tv = CappedTv(50, 8.f);
+    // The colour solver's warm start: a hole run closed on both sides in its row starts from the
+    // colour of the end whose depth is nearer the filled depth (the background, iVSRS-style),
+    // the rest from push-pull. Middlebury holes +0.06 dB (teddy) and +0.05 dB (cones), SSIM up;
+    // built-in scene disoccluded pixels +0.06 / +0.21 dB at 15 / 20 cm (dibr/README.md,
+    // "Disocclusion: background row start"). false: push-pull everywhere.
+    bool color_row_start = true;
 
     /// @throws vantage::InvalidArgument naming the field.
     void Validate() const;

@@ -51,6 +51,8 @@ std::string ToString(TvWarmStart warm_start) {
             return "push-pull";
         case TvWarmStart::kMean:
             return "mean";
+        case TvWarmStart::kInput:
+            return "input";
         default:
             return "coarse-to-fine";
     }
@@ -665,6 +667,10 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     in.data_term = o.lambda > 0.f;
     in.preconditioned = o.step_rule == TvStepRule::kPreconditioned;
     const bool push_pull = o.warm_start != TvWarmStart::kMean;
+    if (o.warm_start == TvWarmStart::kInput) {
+        in.initial = &image;
+        in.initial_partial = true;
+    }
 
     // Coarse-to-fine warm start: most iterations of a cold start only carry boundary values
     // inwards, which the coarser level does at a quarter of the cost per iteration (and

@@ -35,13 +35,16 @@ enum class TvStepRule {
 
 /// How the unknown pixels are initialised.
 enum class TvWarmStart {
-    kPushPull,  // push-pull pyramid interpolation of the known pixels (Gortler et al. 1996)
-    kMean,      // the mean of the component's boundary values (a cold start)
+    kPushPull,      // push-pull pyramid interpolation of the known pixels (Gortler et al. 1996)
+    kMean,          // the mean of the component's boundary values (a cold start)
     kCoarseToFine,  // solve the 2x downsampled problem first (recursively, push-pull at the
                     // coarsest level) and start from its bilinear upsampling
+    kInput,         // the input image's own values at the unknown pixels, clamped to their
+                    // component's boundary range (a caller's guess); push-pull where they
+                    // are not finite
 };
 
-/// "preconditioned" / "scalar", "push-pull" / "mean" / "coarse-to-fine".
+/// "preconditioned" / "scalar", "push-pull" / "mean" / "coarse-to-fine" / "input".
 std::string ToString(TvStepRule rule);
 std::string ToString(TvWarmStart warm_start);
 

@@ -158,8 +158,10 @@ void InitialFill(const BandInputs& in, const BandComponent& comp, Band* band) {
             const int i = r.base + x;
             if (!band->var[i] || kn[x]) continue;
             for (int c = 0; c < C; ++c) {
+                const float g = init[x * C + c];
+                if (!std::isfinite(g)) continue;  // initial_partial: keeps the fill under it
                 band->tmp[static_cast<std::size_t>(i) * C + c] =
-                    std::clamp(init[x * C + c], comp.lo[c], comp.hi[c]);
+                    std::clamp(g, comp.lo[c], comp.hi[c]);
             }
         }
     }
@@ -361,13 +363,14 @@ bool AppendComponent(const BandInputs& in,
             }
         }
     }
-    if (in.initial) {
-        InitialFill(in, comp, band);
-    } else if (push_pull) {
-        PushPull(in, comp, band);
-    } else {
-        MidFill(in, comp, band);
+    if (!in.initial || in.initial_partial) {
+        if (push_pull) {
+            PushPull(in, comp, band);
+        } else {
+            MidFill(in, comp, band);
+        }
     }
+    if (in.initial) InitialFill(in, comp, band);
     band->components.push_back(comp);
     return true;
 }

@@ -88,6 +88,8 @@ struct BandInputs {
     const cv::Mat1i* labels = nullptr;   // component label per pixel (0 = not a variable)
     const cv::Mat* initial = nullptr;    // warm start at the unknown pixels (same type as
                                          // image, e.g. an upsampled coarse solution), or null
+    bool initial_partial = false;        // initial has non-finite values where push-pull
+                                         // (or the mid fill) starts instead
     int channels = 1;
     bool data_term = false;  // variables that are known carry the data term
     bool preconditioned = true;

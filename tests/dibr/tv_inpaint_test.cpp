@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
@@ -695,24 +696,41 @@ TEST(TvInpaint, OneAndTwoThreadsIdentical) {
 
 // The coarse-to-fine warm start changes only where the iteration starts: the fine level still
 // reaches the oracle's minimiser, and the coarse levels really ran (their work is counted).
-TEST(TvInpaint, CoarseToFineEqualsFullImageOracle) {
-    for (int seed = 0; seed < 2; ++seed) {
-        std::mt19937 rng(320 + seed);
-        const cv::Mat1f f = RandomImage(40, 32, &rng);
+// A 40x32 random image with one large elliptic hole (and optionally two single pixels), random
+// weights in [0.2, 1], Huber alpha 0.05, and the full-image oracle's solution.
+struct EllipseHoleProblem {
+    cv::Mat1f f, g, ref;
+    testing::ReferenceTvProblem pr;
+    EllipseHoleProblem(std::mt19937* rng, double angle_deg, bool single_pixels = false) {
+        f = RandomImage(40, 32, rng);
         cv::Mat1b hole = cv::Mat1b::zeros(f.size());
-        cv::ellipse(hole, {20, 16}, {12, 8}, 30.0 * seed, 0, 360, 255, -1);  // one large hole
-        cv::Mat1f g(f.size());
+        cv::ellipse(hole, {20, 16}, {12, 8}, angle_deg, 0, 360, 255, -1);
+        if (single_pixels) hole(3, 3) = hole(28, 36) = 255;
+        g.create(f.size());
         std::uniform_real_distribution<float> ug(0.2f, 1.f);
-        for (float& v : g) v = ug(rng);
-        testing::ReferenceTvProblem pr;
+        for (float& v : g) v = ug(*rng);
         pr.f = {f};
         pr.known = hole == 0;
         pr.g = g;
         pr.alpha = 0.05f;
-        const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+        ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+    }
+    // Tight options reaching the oracle (float iterates level off at a gap of ~1e-5).
+    TvInpaintOptions Options() const {
         TvInpaintOptions o = Tight(pr.alpha);
         o.gap_tolerance = 3e-5f;
         o.max_iterations = 50000;
+        return o;
+    }
+};
+
+TEST(TvInpaint, CoarseToFineEqualsFullImageOracle) {
+    for (int seed = 0; seed < 2; ++seed) {
+        std::mt19937 rng(320 + seed);
+        const EllipseHoleProblem p(&rng, 30.0 * seed);
+        const cv::Mat1f &f = p.f, &g = p.g, &ref = p.ref;
+        const testing::ReferenceTvProblem& pr = p.pr;
+        TvInpaintOptions o = p.Options();
         o.warm_start = TvWarmStart::kCoarseToFine;
         o.coarse_min_variables = 16;
         o.coarse_min_size_px = 4;
@@ -729,6 +747,45 @@ TEST(TvInpaint, CoarseToFineEqualsFullImageOracle) {
                 if (pr.known(y, x)) {
                     ASSERT_EQ(out(y, x), f(y, x));
                 }
+            }
+        }
+    }
+}
+
+// The input warm start: NaN unknowns start from push-pull, exactly as kPushPull does; finite
+// ones start from the caller's guess (clamped to the boundary range) and still reach the
+// oracle's minimizer, in fewer iterations when the guess is good.
+TEST(TvInpaint, InputWarmStartNanIsPushPullAndAGuessReachesTheOracle) {
+    std::mt19937 rng(340);
+    const EllipseHoleProblem p(&rng, 20.0, /*single_pixels=*/true);
+    const cv::Mat1f &f = p.f, &g = p.g, &ref = p.ref;
+    const cv::Mat1b hole = p.pr.known == 0;
+    const testing::ReferenceTvProblem& pr = p.pr;
+    TvInpaintOptions o = p.Options();
+    const TvInpaintResult pushed = TvInpainter(o).Inpaint(f, pr.known, g);
+
+    o.warm_start = TvWarmStart::kInput;
+    cv::Mat1f nan_start = f.clone();
+    nan_start.setTo(std::numeric_limits<float>::quiet_NaN(), hole);
+    const TvInpaintResult from_nan = TvInpainter(o).Inpaint(nan_start, pr.known, g);
+    EXPECT_EQ(MaxAbsDiff(from_nan.image, pushed.image), 0.0);
+    EXPECT_EQ(from_nan.iterations, pushed.iterations);
+
+    // A good guess (the oracle itself) converges sooner; a wild one (far outside the boundary
+    // range: clamped) still reaches the same minimizer.
+    cv::Mat1f good = f.clone(), wild = f.clone();
+    ref.copyTo(good, hole);
+    wild.setTo(1e6f, hole);
+    const TvInpaintResult from_good = TvInpainter(o).Inpaint(good, pr.known, g);
+    const TvInpaintResult from_wild = TvInpainter(o).Inpaint(wild, pr.known, g);
+    EXPECT_TRUE(from_good.converged && from_wild.converged);
+    EXPECT_LT(from_good.iterations, pushed.iterations);
+    EXPECT_LT(MaxAbsDiff(from_good.image, ref), 1e-4);
+    EXPECT_LT(MaxAbsDiff(from_wild.image, ref), 1e-4);
+    for (int y = 0; y < f.rows; ++y) {
+        for (int x = 0; x < f.cols; ++x) {
+            if (pr.known(y, x)) {
+                ASSERT_EQ(from_wild.image.at<float>(y, x), f(y, x));
             }
         }
     }

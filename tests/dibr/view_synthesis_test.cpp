@@ -389,6 +389,47 @@ TEST(DisocclusionFiller, SquareHoleGetsTheBackgroundNeverTheForeground) {
     }
 }
 
+TEST(DisocclusionFiller, RowStartTakesEachRowsBackgroundEnd) {
+    // Horizontal stripes behind the square. The colour solve's row start gives each hole run
+    // closed on both sides the colour of its background end (the one whose depth is nearer the
+    // filled depth), where push-pull starts from a blur of stripes and foreground. With one
+    // iteration the result is still that start.
+    SquareScene s;
+    const cv::Vec3b a(200, 120, 20), b(20, 60, 180);
+    for (int v = 0; v < s.K.height; ++v) {
+        for (int u = 0; u < s.K.width; ++u) {
+            if (!s.InSquare(u, v)) s.color(v, u) = (v / 3) % 2 ? a : b;
+        }
+    }
+    const WarpResult w =
+        DepthMeshWarper().Warp(s.depth, s.color, s.K, Translated(s.K, {0.05, 0, 0}));
+    const auto row_error = [&](bool row_start, int iterations) {
+        DisocclusionOptions o;
+        o.color_row_start = row_start;
+        o.color_tv.max_iterations = iterations;
+        const DisocclusionResult r = DisocclusionFiller(o).Fill(w);
+        double sum = 0, worst = 0;
+        int n = 0;
+        for (int v = s.v0; v <= s.v1; ++v) {      // rows whose hole run the square closes
+            for (int u = s.u0; u <= s.u1; ++u) {  // the run right of the shifted square
+                if (!w.hole(v, u)) continue;
+                const cv::Vec3b want = (v / 3) % 2 ? a : b;
+                const double e = cv::norm(cv::Vec3d(r.color(v, u)) - cv::Vec3d(want), cv::NORM_INF);
+                sum += e;
+                worst = std::max(worst, e);
+                ++n;
+            }
+        }
+        EXPECT_GT(n, 40);
+        return std::make_pair(sum / n, worst);
+    };
+    const auto [row_mean, row_max] = row_error(true, 1);
+    const auto [pp_mean, pp_max] = row_error(false, 1);
+    // One primal-dual step moves a 180-level stripe edge by up to 15 levels.
+    EXPECT_LE(row_max, 20.0) << "mean " << row_mean;
+    EXPECT_GT(pp_mean, 4.0 * row_mean) << "push-pull max " << pp_max;
+}
+
 TEST(DisocclusionFiller, FillsFromHistoryFirst) {
     const SquareScene s;
     const WarpResult w = DepthMeshWarper().Warp(s.depth, s.color, s.K, Translated(s.K, {0.05, 0, 0}));
