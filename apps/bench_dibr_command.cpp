@@ -99,11 +99,19 @@ ColorImage RowFill(const ForwardWarp& f) {
     return out;
 }
 
-nlohmann::json Scores(const ColorImage& img, const ColorImage& ref, const cv::Mat1b& holes) {
+// Scores over all pixels, the holes, and the holes' disoccluded part (the target's true surface
+// lies inside the source image there, hidden behind the foreground; the rest of the holes is
+// the border the source camera never saw).
+nlohmann::json Scores(const ColorImage& img,
+                      const ColorImage& ref,
+                      const cv::Mat1b& holes,
+                      const cv::Mat1b& disoccluded) {
     return {{"psnr_all_db", Psnr(img, ref)},
             {"psnr_holes_db", Psnr(img, ref, holes)},
+            {"psnr_disoccluded_db", Psnr(img, ref, disoccluded)},
             {"ssim_all", Ssim(img, ref)},
-            {"ssim_holes", Ssim(img, ref, holes)}};
+            {"ssim_holes", Ssim(img, ref, holes)},
+            {"ssim_disoccluded", Ssim(img, ref, disoccluded)}};
 }
 
 nlohmann::json Middlebury(const std::string& root,
@@ -119,7 +127,8 @@ nlohmann::json Middlebury(const std::string& root,
     const VirtualCamera cam =
         ExplicitCamera(K, *seq.DepthPoseAt(seq.depth[0].t), *seq.DepthPoseAt(seq.depth[1].t));
     nlohmann::json j = {{"dataset", name}, {"size", {K.width, K.height}}};
-    cv::Mat1b holes;
+    const DepthImage target_depth = seq.ReadDepth(1);  // ground truth of view 6
+    cv::Mat1b holes, disoccluded;
     DepthImage restored;
     for (const DisocclusionMethod m :
          {DisocclusionMethod::kContourWeighted, DisocclusionMethod::kDepthAware}) {
@@ -133,8 +142,9 @@ nlohmann::json Middlebury(const std::string& root,
             ms.push_back(r.total_ms);
         }
         holes = r.warped.hole;
+        disoccluded = DisoccludedPixels(holes, target_depth, K, cam);
         restored = r.restored;
-        nlohmann::json s = Scores(r.color, ref, holes);
+        nlohmann::json s = Scores(r.color, ref, holes, disoccluded);
         s["ms"] = Median(ms);
         j["methods"]["ours_" + ToString(m)] = s;
     }
@@ -155,11 +165,12 @@ nlohmann::json Middlebury(const std::string& root,
         row_ms.push_back(
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count());
     }
-    j["methods"]["forward_ns_r5"] = Scores(ns, ref, holes);
+    j["methods"]["forward_ns_r5"] = Scores(ns, ref, holes, disoccluded);
     j["methods"]["forward_ns_r5"]["ms"] = Median(ns_ms);
-    j["methods"]["forward_row_fill"] = Scores(row, ref, holes);
+    j["methods"]["forward_row_fill"] = Scores(row, ref, holes, disoccluded);
     j["methods"]["forward_row_fill"]["ms"] = Median(row_ms);
     j["hole_pixels"] = cv::countNonZero(holes);
+    j["disoccluded_pixels"] = cv::countNonZero(disoccluded);
     j["forward_hole_pixels"] = cv::countNonZero(fw.hole);
     return j;
 }
@@ -295,12 +306,14 @@ std::string FormatBenchDibr(const nlohmann::json& r) {
     }
     for (const auto& m : r["middlebury"]) {
         os << m["dataset"].get<std::string>() << " view 2 -> 6 (" << m["hole_pixels"]
-           << " hole pixels): PSNR all / holes dB, SSIM all / holes\n";
+           << " hole pixels, " << m["disoccluded_pixels"]
+           << " of them disoccluded): PSNR all / holes / disoccluded dB, SSIM the same\n";
         for (const auto& [name, s] : m["methods"].items()) {
             os << "  " << std::setw(26) << std::left << name << std::right << " "
                << s["psnr_all_db"].get<double>() << " / " << s["psnr_holes_db"].get<double>()
-               << "   " << std::setprecision(4) << s["ssim_all"].get<double>() << " / "
-               << s["ssim_holes"].get<double>() << std::setprecision(2) << "   "
+               << " / " << s["psnr_disoccluded_db"].get<double>() << "   " << std::setprecision(4)
+               << s["ssim_all"].get<double>() << " / " << s["ssim_holes"].get<double>() << " / "
+               << s["ssim_disoccluded"].get<double>() << std::setprecision(2) << "   "
                << s["ms"].get<double>() << " ms\n";
         }
     }

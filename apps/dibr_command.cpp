@@ -57,6 +57,27 @@ void WriteWeights(const std::string& path, const cv::Mat1f& g) {
 
 }  // namespace
 
+cv::Mat1b DisoccludedPixels(const cv::Mat1b& holes,
+                            const DepthImage& target_depth,
+                            const PinholeIntrinsics& K_source,
+                            const VirtualCamera& cam) {
+    cv::Mat1b out(holes.size(), 0);
+    const Eigen::Isometry3f sfv = cam.source_from_virtual.cast<float>();
+    for (int v = 0; v < holes.rows; ++v) {
+        for (int u = 0; u < holes.cols; ++u) {
+            const float z = target_depth(v, u);
+            if (!holes(v, u) || !IsValidDepth(z)) continue;
+            const Eigen::Vector3f q = sfv * cam.K.Unproject(float(u), float(v), z);
+            if (q.z() <= 0.f) continue;
+            const Eigen::Vector2f px = K_source.Project(q);
+            if (px.x() >= -0.5f && px.y() >= -0.5f && px.x() < K_source.width - 0.5f &&
+                px.y() < K_source.height - 0.5f)
+                out(v, u) = 255;
+        }
+    }
+    return out;
+}
+
 double Psnr(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask) {
     VANTAGE_CHECK_ARG(a.size() == b.size(), "PSNR of images of different sizes");
     double sq = 0;

@@ -46,6 +46,15 @@ struct DibrArgs {
 ///         existing outputs without overwrite.
 nlohmann::json RunDibr(const DibrArgs& args);
 
+/// The pixels of holes (a mask of cam's image) whose point at target_depth (the target view's
+/// ground-truth z-depth, m) projects inside the source image K_source: disocclusions proper,
+/// surfaces the source camera had in view but behind something. The other holes lie outside
+/// what the source saw. Pixels without a valid target depth are in neither set (left 0).
+cv::Mat1b DisoccludedPixels(const cv::Mat1b& holes,
+                            const DepthImage& target_depth,
+                            const PinholeIntrinsics& K_source,
+                            const VirtualCamera& cam);
+
 /// PSNR (8-bit peak) of a against b over mask's nonzero pixels (all when empty); +inf when
 /// identical, NaN when the mask is empty.
 double Psnr(const ColorImage& a, const ColorImage& b, const cv::Mat1b& mask = cv::Mat1b());

@@ -77,3 +77,39 @@ TEST_F(DibrCommand, RejectsBadArguments) {
 
 }  // namespace
 }  // namespace vantage
+
+namespace vantage {
+namespace {
+
+TEST(DisoccludedPixels, ASidewaysShiftLeavesTheBorderTheSourceNeverSawOut) {
+    // Target camera 0.1 m right of the source, a plane at 2 m: target pixel u sees what source
+    // pixel u + f 0.1 / 2 = u + 5 sees, so columns 95-99 lie outside the source image.
+    PinholeIntrinsics K;
+    K.width = 100;
+    K.height = 60;
+    K.fx = K.fy = 100.f;
+    K.cx = 49.5f;
+    K.cy = 29.5f;
+    VirtualCamera cam;
+    cam.K = K;
+    cam.source_from_virtual.translation() = Eigen::Vector3d(0.1, 0, 0);
+    DepthImage depth(K.height, K.width, 2.f);
+    depth(10, 20) = 0.f;  // no ground truth: in neither set
+    cv::Mat1b holes(K.height, K.width, 255);
+    holes(30, 40) = 0;  // not a hole
+    const cv::Mat1b d = apps::DisoccludedPixels(holes, depth, K, cam);
+    for (int v = 0; v < K.height; ++v) {
+        for (int u = 0; u < K.width; ++u) {
+            const bool want = u <= 94 && !(v == 10 && u == 20) && !(v == 30 && u == 40);
+            ASSERT_EQ(d(v, u) != 0, want) << u << "," << v;
+        }
+    }
+    // The opposite shift moves the unseen strip to the left border.
+    cam.source_from_virtual.translation() = Eigen::Vector3d(-0.1, 0, 0);
+    const cv::Mat1b l = apps::DisoccludedPixels(holes, depth, K, cam);
+    EXPECT_EQ(cv::countNonZero(l.colRange(0, 5)), 0);
+    EXPECT_EQ(cv::countNonZero(l.colRange(5, K.width)), 95 * K.height - 2);
+}
+
+}  // namespace
+}  // namespace vantage
