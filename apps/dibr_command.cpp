@@ -70,9 +70,7 @@ cv::Mat1b DisoccludedPixels(const cv::Mat1b& holes,
             const Eigen::Vector3f q = sfv * cam.K.Unproject(float(u), float(v), z);
             if (q.z() <= 0.f) continue;
             const Eigen::Vector2f px = K_source.Project(q);
-            if (px.x() >= -0.5f && px.y() >= -0.5f && px.x() < K_source.width - 0.5f &&
-                px.y() < K_source.height - 0.5f)
-                out(v, u) = 255;
+            if (K_source.Contains(px.x(), px.y())) out(v, u) = 255;
         }
     }
     return out;

@@ -60,41 +60,40 @@ cv::Mat1b DepthForeground(const DepthImage& depth, const cv::Mat1b& hole, float 
     return fg;
 }
 
-// The colour solver's row start (DisocclusionOptions::color_row_start): a hole run closed on
-// both sides in its row takes the colour of the end whose depth is nearer the filled depth there
-// (the contour-weighted fill gave the hole the background's depth, so that end is the
-// background); other hole pixels are NaN, where the solver starts from push-pull.
-cv::Mat3f RowStart(const cv::Mat3f& color, const cv::Mat1b& known, const DepthImage& filled) {
-    cv::Mat3f out = color.clone();
+// The colour solver's row start (DisocclusionOptions::color_row_start), written into the hole
+// pixels of color: a hole run closed on both sides in its row takes the colour of the end whose
+// depth is nearer the filled depth there (the contour-weighted fill gave the hole the
+// background's depth, so that end is the background); other hole pixels become NaN, where the
+// solver starts from push-pull. Known pixels are only read.
+void StartRowsFromTheBackground(const cv::Mat1b& known,
+                                const DepthImage& filled,
+                                cv::Mat3f* color) {
     const float nan = std::numeric_limits<float>::quiet_NaN();
+    const int w = color->cols;
     tbb::parallel_for(
-        tbb::blocked_range<int>(0, color.rows, 16), [&](const tbb::blocked_range<int>& r) {
+        tbb::blocked_range<int>(0, color->rows, 16), [&](const tbb::blocked_range<int>& r) {
             for (int v = r.begin(); v < r.end(); ++v) {
                 const std::uint8_t* k = known[v];
                 const float* d = filled[v];
-                const cv::Vec3f* c = color[v];
-                cv::Vec3f* o = out[v];
-                for (int u = 0; u < color.cols;) {
+                cv::Vec3f* c = (*color)[v];
+                for (int u = 0; u < w;) {
                     if (k[u]) {
                         ++u;
                         continue;
                     }
                     int end = u;
-                    while (end < color.cols && !k[end]) ++end;
+                    while (end < w && !k[end]) ++end;
                     const int left = u - 1, right = end;  // the run's known ends, if inside
+                    const bool closed = left >= 0 && right < w;
                     for (int x = u; x < end; ++x) {
-                        if (left < 0 || right >= color.cols) {
-                            o[x] = cv::Vec3f(nan, nan, nan);
-                        } else {
-                            o[x] = std::abs(d[left] - d[x]) <= std::abs(d[right] - d[x]) ? c[left]
-                                                                                         : c[right];
-                        }
+                        c[x] = !closed ? cv::Vec3f(nan, nan, nan)
+                               : std::abs(d[left] - d[x]) <= std::abs(d[right] - d[x]) ? c[left]
+                                                                                       : c[right];
                     }
                     u = end;
                 }
             }
         });
-    return out;
 }
 
 }  // namespace
@@ -218,7 +217,7 @@ DisocclusionResult DisocclusionFiller::Fill(const WarpResult& warped,
         }
         cv::Mat3f cf;
         color.convertTo(cf, CV_32FC3);
-        if (options_.color_row_start) cf = RowStart(cf, known, out.depth);
+        if (options_.color_row_start) StartRowsFromTheBackground(known, out.depth, &cf);
         const TvInpaintResult r = color_tv_.Inpaint(cf, known, gc);
         cv::Mat3b filled;
         r.image.convertTo(filled, CV_8UC3);

@@ -63,7 +63,8 @@ struct DisocclusionOptions {
     // colour of the end whose depth is nearer the filled depth (the background, iVSRS-style),
     // the rest from push-pull. Middlebury holes +0.06 dB (teddy) and +0.05 dB (cones), SSIM up;
     // built-in scene disoccluded pixels +0.06 / +0.21 dB at 15 / 20 cm (dibr/README.md,
-    // "Disocclusion: background row start"). false: push-pull everywhere.
+    // "Disocclusion: background row start"). true sets color_tv.warm_start to kInput; false
+    // keeps color_tv.warm_start (push-pull by default).
     bool color_row_start = true;
 
     /// @throws vantage::InvalidArgument naming the field.

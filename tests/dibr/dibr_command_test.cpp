@@ -75,12 +75,6 @@ TEST_F(DibrCommand, RejectsBadArguments) {
     EXPECT_THROW(apps::RunDibr(a), InvalidArgument);
 }
 
-}  // namespace
-}  // namespace vantage
-
-namespace vantage {
-namespace {
-
 TEST(DisoccludedPixels, ASidewaysShiftLeavesTheBorderTheSourceNeverSawOut) {
     // Target camera 0.1 m right of the source, a plane at 2 m: target pixel u sees what source
     // pixel u + f 0.1 / 2 = u + 5 sees, so columns 95-99 lie outside the source image.

@@ -694,8 +694,6 @@ TEST(TvInpaint, OneAndTwoThreadsIdentical) {
     EXPECT_EQ(r1.iterations, r2.iterations);
 }
 
-// The coarse-to-fine warm start changes only where the iteration starts: the fine level still
-// reaches the oracle's minimiser, and the coarse levels really ran (their work is counted).
 // A 40x32 random image with one large elliptic hole (and optionally two single pixels), random
 // weights in [0.2, 1], Huber alpha 0.05, and the full-image oracle's solution.
 struct EllipseHoleProblem {
@@ -724,6 +722,8 @@ struct EllipseHoleProblem {
     }
 };
 
+// The coarse-to-fine warm start changes only where the iteration starts: the fine level still
+// reaches the oracle's minimiser, and the coarse levels really ran (their work is counted).
 TEST(TvInpaint, CoarseToFineEqualsFullImageOracle) {
     for (int seed = 0; seed < 2; ++seed) {
         std::mt19937 rng(320 + seed);
