@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cfloat>
@@ -144,8 +145,8 @@ struct BandSolver {
     explicit BandSolver(Band& band) : b(band), n(static_cast<std::size_t>(band.size)) {}
 
     // p <- proj_{|p| <= g}((p + sigma grad ubar) * shrink): the weighted Huber prox of F*, on
-    // dual spans [j0, j1).
-    __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualSpans(int j0, int j1) {
+    // dual spans [j0, j1). Inlined into the SIMD clones that call it.
+    __attribute__((always_inline)) inline void DualBody(int j0, int j1) {
         float* __restrict px[C];
         float* __restrict py[C];
         const float* __restrict ub[C];
@@ -187,7 +188,7 @@ struct BandSolver {
     // keep u (and ubar = u) exactly and never pass through the clamp. Writes max |u_new - u|
     // per span to span_change when kChange.
     template <bool kData, bool kChange>
-    __attribute__((noinline)) VANTAGE_SIMD_CLONES void PrimalSpans(int j0, int j1) {
+    __attribute__((always_inline)) inline void PrimalBody(int j0, int j1) {
         const float* __restrict tau = b.tau.data();
         const float* __restrict c1 = kData ? b.c1.data() : nullptr;
         for (int j = j0; j < j1; ++j) {
@@ -215,6 +216,75 @@ struct BandSolver {
             }
             if constexpr (kChange) b.span_change[j] = change;
         }
+    }
+
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualSpans(int j0, int j1) {
+        DualBody(j0, j1);
+    }
+    template <bool kData, bool kChange>
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void PrimalSpans(int j0, int j1) {
+        PrimalBody<kData, kChange>(j0, j1);
+    }
+
+    // One iteration over rows [k0, k1): the dual steps of their nodes, then the primal steps of
+    // their variables (whose divergence reads the duals of a row and of the one above).
+    template <bool kData, bool kChange>
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void SweepRows(int k0, int k1) {
+        if (k0 >= k1) return;
+        DualBody(b.row_dual[k0], b.row_dual[k1]);
+        PrimalBody<kData, kChange>(b.row_primal[k0], b.row_primal[k1]);
+    }
+
+    // One iteration over all rows, in one parallel loop (two, one per step, cost more than the
+    // work of a small band). Chunk c of rows [a, b) runs the dual step of row a - 1 (c > 0), then
+    // both steps on rows [a, b - 1) (the last chunk: [a, b)); the primal steps of the rows b - 1
+    // between chunks follow once all chunks are done. No chunk reads a value another chunk
+    // writes in the same phase, and every step sees the values of the two-pass iteration.
+    template <bool kData, bool kChange>
+    void Iterate(const std::vector<int>& chunks) {
+        const int nc = static_cast<int>(chunks.size()) - 1;
+        if (nc <= 1) {
+            SweepRows<kData, kChange>(0, static_cast<int>(b.rows.size()));
+            return;
+        }
+        const int* rd = b.row_dual.data();
+        const int* rp = b.row_primal.data();
+        tbb::parallel_for(tbb::blocked_range<int>(0, nc, 1), [&](const tbb::blocked_range<int>& r) {
+            for (int c = r.begin(); c != r.end(); ++c) {
+                const int a = chunks[c], e = chunks[c + 1];
+                if (c > 0) DualSpans(rd[a - 1], rd[a]);
+                SweepRows<kData, kChange>(a, c + 1 < nc ? e - 1 : e);
+            }
+        });
+        for (int c = 0; c + 1 < nc; ++c) {
+            const int k = chunks[c + 1] - 1;
+            PrimalSpans<kData, kChange>(rp[k], rp[k + 1]);
+        }
+    }
+
+    // Row boundaries of up to `parts` chunks of about equal work (nodes + pixels iterated), each
+    // at least two rows: {0, ..., rows}.
+    std::vector<int> Chunks(int parts) const {
+        const int nr = static_cast<int>(b.rows.size());
+        std::vector<int> work(nr + 1, 0);
+        for (int k = 0; k < nr; ++k) {
+            int w = 0;
+            for (int j = b.row_dual[k]; j < b.row_dual[k + 1]; ++j)
+                w += b.dual[j].i1 - b.dual[j].i0;
+            for (int j = b.row_primal[k]; j < b.row_primal[k + 1]; ++j) {
+                w += b.primal[j].i1 - b.primal[j].i0;
+            }
+            work[k + 1] = work[k] + w;
+        }
+        std::vector<int> chunks = {0};
+        for (int c = 1; c < parts; ++c) {
+            const auto target = static_cast<int>(static_cast<std::int64_t>(work[nr]) * c / parts);
+            const int k =
+                static_cast<int>(std::lower_bound(work.begin(), work.end(), target) - work.begin());
+            if (k - chunks.back() >= 2 && nr - k >= 2) chunks.push_back(k);
+        }
+        chunks.push_back(nr);
+        return chunks;
     }
 
     // Fenchel-Young terms of F at the nodes of dual spans [j0, j1): F(z) = g h_alpha(|z|),
@@ -342,7 +412,7 @@ struct BandSolver {
     }
 
     ComponentStats Solve(const TvInpaintOptions& o) {
-        const int nd = static_cast<int>(b.dual.size()), np = static_cast<int>(b.primal.size());
+        const int np = static_cast<int>(b.primal.size());
         const bool parallel = b.size >= o.parallel_min_pixels;
         const bool data = o.lambda > 0.f;
         ComponentStats st;
@@ -350,24 +420,23 @@ struct BandSolver {
         // cold start is its middle), so a variable the primal step passes by (tau = 0: no
         // weighted edge) already is where the step's clamp would put it.
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
+        const std::vector<int> chunks =
+            Chunks(parallel ? tbb::this_task_arena::max_concurrency() : 1);
         for (int it = 1; it <= o.max_iterations; ++it) {
-            ForSpans(nd, parallel, [&](int j0, int j1) { DualSpans(j0, j1); });
             const bool check = it % o.check_every == 0 || it == o.max_iterations;
             float change = std::numeric_limits<float>::infinity();
             if (check && o.change_tolerance > 0.f) {
-                ForSpans(np, parallel, [&](int j0, int j1) {
-                    if (data) {
-                        PrimalSpans<true, true>(j0, j1);
-                    } else {
-                        PrimalSpans<false, true>(j0, j1);
-                    }
-                });
+                if (data) {
+                    Iterate<true, true>(chunks);
+                } else {
+                    Iterate<false, true>(chunks);
+                }
                 change =
                     np > 0 ? *std::max_element(b.span_change.begin(), b.span_change.end()) : 0.f;
             } else if (data) {
-                ForSpans(np, parallel, [&](int j0, int j1) { PrimalSpans<true, false>(j0, j1); });
+                Iterate<true, false>(chunks);
             } else {
-                ForSpans(np, parallel, [&](int j0, int j1) { PrimalSpans<false, false>(j0, j1); });
+                Iterate<false, false>(chunks);
             }
             st.iterations = it;
             if (!check) continue;

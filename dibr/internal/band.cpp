@@ -401,6 +401,8 @@ void Finalize(float step_scale,
     }
     band->dual.clear();
     band->primal.clear();
+    band->row_dual.assign(band->rows.size() + 1, 0);
+    band->row_primal.assign(band->rows.size() + 1, 0);
     for (std::size_t ci = 0; ci < band->components.size(); ++ci) {
         BandComponent& comp = band->components[ci];
         float range = 0.f;
@@ -452,7 +454,10 @@ void Finalize(float step_scale,
             }
             if (open >= 0) close();
         };
-        for (int k = comp.row_begin; k + 1 < comp.row_end; ++k) {
+        for (int k = comp.row_begin; k < comp.row_end; ++k) {
+            band->row_dual[k] = static_cast<int>(band->dual.size());
+            band->row_primal[k] = static_cast<int>(band->primal.size());
+            if (k + 1 == comp.row_end) break;  // the padding row below: no node, no variable
             const SpanRow& r = band->rows[k];
             const int down = band->rows[k + 1].base - r.base;
             const int stored_end = r.base + r.x1 + kSlack;
@@ -472,6 +477,8 @@ void Finalize(float step_scale,
                 });
         }
     }
+    band->row_dual.back() = static_cast<int>(band->dual.size());
+    band->row_primal.back() = static_cast<int>(band->primal.size());
     band->dual_energy.assign(band->dual.size(), 0.0);
     band->dual_gap.assign(band->dual.size(), 0.0);
     band->primal_energy.assign(band->primal.size(), 0.0);

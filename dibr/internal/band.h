@@ -104,6 +104,9 @@ struct Band {
     std::vector<SpanRow> rows;
     std::vector<DualSpan> dual;
     std::vector<PrimalSpan> primal;
+    // Row k's spans are dual[row_dual[k], row_dual[k + 1]) and primal[row_primal[k],
+    // row_primal[k + 1]) (rows.size() + 1 entries each): a sweep can take the rows in order.
+    std::vector<int> row_dual, row_primal;
     // Per stored pixel (channel-planar arrays hold channels * size floats, channel c at
     // c * size; they are laid out once Finalize has run).
     std::vector<float> u, ubar, px, py;

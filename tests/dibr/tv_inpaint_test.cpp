@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -668,13 +669,22 @@ TEST(TvInpaint, NanAndInfRejectedWithClearMessage) {
     EXPECT_NO_THROW(tv.Inpaint(f, known));
 }
 
+// A random image with random holes and random weights in [0, 1].
+struct RandomProblem {
+    cv::Mat1f f, g;
+    cv::Mat1b known;
+    RandomProblem(int w, int h, int holes, unsigned seed) {
+        std::mt19937 rng(seed);
+        f = RandomImage(w, h, &rng);
+        known = RandomHoles(w, h, &rng, holes) == 0;
+        g.create(f.size());
+        std::uniform_real_distribution<float> ug(0.f, 1.f);
+        for (float& v : g) v = ug(rng);
+    }
+};
+
 TEST(TvInpaint, OneAndTwoThreadsIdentical) {
-    std::mt19937 rng(12);
-    const cv::Mat1f f = RandomImage(160, 120, &rng);
-    const cv::Mat1b hole = RandomHoles(160, 120, &rng, 40);
-    cv::Mat1f g(f.size());
-    std::uniform_real_distribution<float> ug(0.f, 1.f);
-    for (float& v : g) v = ug(rng);
+    const RandomProblem p(160, 120, 40, 12);
     TvInpaintOptions o;
     o.huber_alpha = 0.02f;
     o.parallel_min_pixels = 64;  // exercise the span-parallel loops as well
@@ -682,16 +692,45 @@ TEST(TvInpaint, OneAndTwoThreadsIdentical) {
     TvInpaintResult r1, r2;
     {
         tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-        r1 = TvInpainter(o).Inpaint(f, hole == 0, g);
+        r1 = TvInpainter(o).Inpaint(p.f, p.known, p.g);
     }
     {
         tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-        r2 = TvInpainter(o).Inpaint(f, hole == 0, g);
+        r2 = TvInpainter(o).Inpaint(p.f, p.known, p.g);
     }
     EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0);
     EXPECT_EQ(r1.energy, r2.energy);
     EXPECT_EQ(r1.gap, r2.gap);
     EXPECT_EQ(r1.iterations, r2.iterations);
+}
+
+// A large band iterates in one pass over its rows, split into as many chunks as the arena has
+// threads (the rows where chunks meet are finished after them): any split, or none, gives the
+// sequential sweep's result bit for bit, also with the change test and the data term.
+TEST(TvInpaint, RowChunksOfTheSweepDoNotChangeTheResult) {
+    const RandomProblem p(96, 80, 25, 21);
+    for (const float lambda : {0.f, 5.f}) {
+        TvInpaintOptions o;
+        o.huber_alpha = 0.02f;
+        o.lambda = lambda;
+        o.max_iterations = 60;
+        o.change_tolerance = 1e-7f;
+        o.parallel_min_pixels = 1 << 30;  // one sweep of all rows
+        const TvInpaintResult ref = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+        ASSERT_GT(ref.iterations, 10);
+        o.parallel_min_pixels = 64;
+        for (const int threads : {1, 2, 3, 7}) {
+            SCOPED_TRACE("lambda " + std::to_string(lambda) + ", " + std::to_string(threads) +
+                         " chunks");
+            tbb::task_arena arena(threads);
+            TvInpaintResult r;
+            arena.execute([&] { r = TvInpainter(o).Inpaint(p.f, p.known, p.g); });
+            EXPECT_EQ(MaxAbsDiff(ref.image, r.image), 0.0);
+            EXPECT_EQ(ref.iterations, r.iterations);
+            EXPECT_EQ(ref.energy, r.energy);
+            EXPECT_EQ(ref.gap, r.gap);
+        }
+    }
 }
 
 // A 40x32 random image with one large elliptic hole (and optionally two single pixels), random
