@@ -155,7 +155,8 @@ GraphRun RunGraph(const Sequence& seq, const StreamArgs& args, const StreamOptio
                                      {"depth_index", v.depth_index},
                                      {"color_index", v.color_index},
                                      {"holes", v.hole_pixels},
-                                     {"latency_at_sink_ms", v.latency_ms}});
+                                     {"latency_at_sink_ms", v.latency_ms},
+                                     {"done_s", v.done_s}});
         }
         if (args.on_output) args.on_output(v);
     };
@@ -388,9 +389,13 @@ void RegisterStreamCommand(CLI::App& app, CommandSet& set) {
         const auto& lat = j["latency_ms"];
         std::cout << "stream: " << j["frames"] << " views (" << j["status"].get<std::string>()
                   << ", " << j["options"]["mode"].get<std::string>() << ", "
-                  << j["frames_per_second"].get<double>() << " views/s, latency p50/p90/p99 "
-                  << lat["p50"].get<double>() << "/" << lat["p90"].get<double>() << "/"
-                  << lat["p99"].get<double>() << " ms, " << j["drops"]["total"] << " dropped)";
+                  << j["frames_per_second"].get<double>() << " views/s";
+        if (j["sustained_frames_per_second"].get<double>() > 0) {
+            std::cout << " (sustained " << j["sustained_frames_per_second"].get<double>() << ")";
+        }
+        std::cout << ", latency p50/p90/p99 " << lat["p50"].get<double>() << "/"
+                  << lat["p90"].get<double>() << "/" << lat["p99"].get<double>() << " ms, "
+                  << j["drops"]["total"] << " dropped)";
         if (j.contains("compare")) {
             const auto& c = j["compare"];
             std::cout << "; sequential " << c["sequential_median"].get<double>()

@@ -153,6 +153,14 @@ std::string StreamResult::ErrorMessage() const {
     return os.str();
 }
 
+double StreamResult::SustainedFramesPerSecond() const {
+    const std::size_t n = done_s.size();
+    if (n < 10) return 0.0;
+    const std::size_t k = std::max<std::size_t>(1, n / 10);
+    const double dt = done_s[n - 1] - done_s[k];
+    return dt > 0 ? static_cast<double>(n - 1 - k) / dt : 0.0;
+}
+
 nlohmann::json StreamResult::ToJson() const {
     const char* names[] = {"completed", "interrupted", "error"};
     nlohmann::json j;
@@ -161,6 +169,11 @@ nlohmann::json StreamResult::ToJson() const {
     j["frames_in"] = {{"depth", depth_frames}, {"color", color_frames}};
     j["wall_s"] = wall_s;
     j["frames_per_second"] = wall_s > 0 ? outputs / wall_s : 0.0;
+    j["sustained_frames_per_second"] = SustainedFramesPerSecond();
+    j["throughput_note"] =
+        "frames_per_second: outputs / wall_s (sources' start to drain, filling the graph "
+        "included); sustained: outputs after the first tenth / the time between their "
+        "completions at the sink (0 below 10 outputs)";
     const double mean = latency_ms.empty() ? 0.0
                                            : std::accumulate(latency_ms.begin(), latency_ms.end(),
                                                              0.0) /
@@ -257,7 +270,15 @@ struct StreamPipeline::Impl {
     SyncNode sync_node;
     FusionJoin fusion_join;
     FusionNode fusion_node;
-    StageNode raycast_node, restore_node, warp_node, disocc_node, sink_node;
+    StageNode raycast_node, restore_node, warp_node, disocc_node;
+    // The sink runs on a thread of its own, outside TBB's workers: a writer blocks on the disk
+    // (and a display on its frame), which on a worker idles a core the other nodes could use.
+    // Every frame put to the sink holds the graph (reserve_wait) until its tick is served.
+    std::thread sink_thread;
+    std::mutex sink_m;
+    std::condition_variable sink_cv;
+    std::size_t sink_ticks = 0;
+    bool sink_quit = false;
 
     static std::size_t Capacity(const StreamOptions& o) {
         return o.mode == StreamMode::kLive ? o.queue_capacity : 0;
@@ -283,18 +304,41 @@ struct StreamPipeline::Impl {
           in_warp(Capacity(opt)),
           in_disocc(Capacity(opt)),
           in_sink(Capacity(opt)),
-          sync_node(g, flow::serial, [this](Tick) { SyncBody(); return flow::continue_msg(); }),
+          sync_node(g,
+                    flow::serial,
+                    [this](Tick) {
+                        SyncBody();
+                        return flow::continue_msg();
+                    }),
           fusion_join(g),
-          fusion_node(g, flow::serial,
+          fusion_node(g,
+                      flow::serial,
                       [this](const std::tuple<Tick, Token>&) {
                           FusionBody();
                           return flow::continue_msg();
                       }),
-          raycast_node(g, flow::serial, [this](Tick) { RaycastBody(); return flow::continue_msg(); }),
-          restore_node(g, flow::serial, [this](Tick) { RestoreBody(); return flow::continue_msg(); }),
-          warp_node(g, flow::serial, [this](Tick) { WarpBody(); return flow::continue_msg(); }),
-          disocc_node(g, flow::serial, [this](Tick) { DisoccBody(); return flow::continue_msg(); }),
-          sink_node(g, flow::serial, [this](Tick) { SinkBody(); return flow::continue_msg(); }) {
+          raycast_node(g,
+                       flow::serial,
+                       [this](Tick) {
+                           RaycastBody();
+                           return flow::continue_msg();
+                       }),
+          restore_node(g,
+                       flow::serial,
+                       [this](Tick) {
+                           RestoreBody();
+                           return flow::continue_msg();
+                       }),
+          warp_node(g,
+                    flow::serial,
+                    [this](Tick) {
+                        WarpBody();
+                        return flow::continue_msg();
+                    }),
+          disocc_node(g, flow::serial, [this](Tick) {
+              DisoccBody();
+              return flow::continue_msg();
+          }) {
         VANTAGE_CHECK_ARG(!seq.color.empty(), "the sequence has no colour frames");
         VANTAGE_CHECK_ARG(!seq.depth.empty(), "the sequence has no depth frames");
         out_K = opt.depth.width > 0 ? CropResize::To(seq.color_K.width, seq.color_K.height,
@@ -391,6 +435,29 @@ struct StreamPipeline::Impl {
         }
     }
     void ReturnToken() { flow::input_port<1>(fusion_join).try_put(Token{}); }
+
+    /// Forward to the sink thread: one tick per frame, as a serial node would get.
+    void ForwardToSink(const FramePtr& f) {
+        g.reserve_wait();
+        if (in_sink.Push(f)) Release();
+        {
+            std::lock_guard<std::mutex> lock(sink_m);
+            ++sink_ticks;
+        }
+        sink_cv.notify_one();
+    }
+    void SinkLoop() {
+        for (;;) {
+            {
+                std::unique_lock<std::mutex> lock(sink_m);
+                sink_cv.wait(lock, [this] { return sink_ticks > 0 || sink_quit; });
+                if (sink_ticks == 0) return;  // quit, and every tick served
+                --sink_ticks;
+            }
+            SinkBody();
+            g.release_wait();
+        }
+    }
 
     // ---- sources (threads outside the graph) ----------------------------------------------
 
@@ -754,7 +821,7 @@ struct StreamPipeline::Impl {
             }
         });
         if (!ok) return Discard();
-        Forward(in_sink, &sink_node, f);
+        ForwardToSink(f);
     }
 
     void SinkBody() {
@@ -772,7 +839,9 @@ struct StreamPipeline::Impl {
         out.hole_pixels = f->hole_pixels;
         out.skipped = f->skipped;
         const bool ok = Work(c_sink, f->depth_index, f->depth_t, [&] {
-            out.latency_ms = 1e3 * Seconds(Clock::now() - f->released);
+            const auto now = Clock::now();
+            out.latency_ms = 1e3 * Seconds(now - f->released);
+            out.done_s = Seconds(now - start);
             if (opt.sink) opt.sink(out);
         });
         if (!ok) return Discard();
@@ -782,6 +851,7 @@ struct StreamPipeline::Impl {
         {
             std::lock_guard<std::mutex> lock(result_m);
             result.latency_ms.push_back(latency_ms);
+            result.done_s.push_back(Seconds(Clock::now() - start));
             result.outputs = sink_outputs;
             dropped = result.dropped_non_increasing_color + result.dropped_non_increasing_depth;
         }
@@ -809,11 +879,18 @@ struct StreamPipeline::Impl {
         start = Clock::now();
         g.reserve_wait();
         g.reserve_wait();
+        sink_thread = std::thread([this] { SinkLoop(); });
         std::thread depth_thread([this] { DepthSource(); });
         std::thread color_thread([this] { ColorSource(); });
-        g.wait_for_all();
+        g.wait_for_all();  // the sink's ticks hold it too: every frame has left the graph
         depth_thread.join();
         color_thread.join();
+        {
+            std::lock_guard<std::mutex> lock(sink_m);
+            sink_quit = true;
+        }
+        sink_cv.notify_one();
+        sink_thread.join();
         const double wall = Seconds(Clock::now() - start);
 
         std::lock_guard<std::mutex> lock(result_m);

@@ -82,6 +82,7 @@ struct StreamOutput {
     std::int64_t hole_pixels = 0;
     bool skipped = false;  // the virtual camera is the source camera: restore only
     double latency_ms = 0;  // depth frame's release on the stream clock -> sink call
+    double done_s = 0;      // the sink call, s since the sources started
 };
 
 /// What the sink sees after every output (for a status line).
@@ -133,6 +134,7 @@ struct StreamResult {
     std::size_t depth_frames = 0, color_frames = 0;  // released by the sources
     double wall_s = 0;                               // sources' start to the graph's drain
     std::vector<double> latency_ms;                  // per output, in order
+    std::vector<double> done_s;                      // per output: sink done, s since start
     std::vector<StreamNodeStats> nodes;              // in graph order
     std::size_t dropped_non_increasing_depth = 0, dropped_non_increasing_color = 0;
     std::size_t dropped_queues = 0;                  // sum of the nodes' queue drops
@@ -148,6 +150,10 @@ struct StreamResult {
     };
     std::optional<Failure> error;
 
+    /// Outputs per second once the graph is full: over the outputs after the first tenth (at
+    /// least the first), from the sink's completion of the first of them to that of the last;
+    /// 0 with fewer than 10 outputs.
+    double SustainedFramesPerSecond() const;
     std::size_t dropped() const {
         return dropped_queues + dropped_non_increasing_depth + dropped_non_increasing_color;
     }

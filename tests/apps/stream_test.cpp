@@ -265,6 +265,40 @@ TEST_F(Stream, NodeExceptionEndsTheRunNamingTheFrame) {
     EXPECT_LE(r.outputs, 5u);
     for (const auto& v : got.views) EXPECT_LT(v.depth_index, 5u);
     EXPECT_NE(r.ErrorMessage().find("truncated"), std::string::npos);
+
+    // The sink failing (a full disk) ends the run the same way; the sink runs on a thread of
+    // its own, and the run still drains without a hang.
+    std::size_t failed_frame = 0;
+    Collected written;
+    o.on_node = nullptr;
+    o.sink = [&](const apps::StreamOutput& v) {
+        if (v.index == 2) {
+            failed_frame = v.depth_index;
+            throw IoError("color/x.png", "no space left on device");
+        }
+        written.Add(v);
+    };
+    apps::StreamPipeline sink_fails(seq, o);
+    const apps::StreamResult rs = sink_fails.Run();
+    ASSERT_TRUE(rs.error);
+    EXPECT_EQ(rs.error->node, "sink");
+    EXPECT_EQ(rs.error->frame, failed_frame);
+    EXPECT_EQ(written.views.size(), 2u);
+    EXPECT_EQ(rs.outputs, 2u);
+    EXPECT_NE(rs.ErrorMessage().find("no space left"), std::string::npos);
+}
+
+// The sustained rate leaves the first tenth of the outputs out (the graph filling up) and
+// divides the outputs after them by the time between their completions.
+TEST(StreamResult, SustainedRateSkipsTheFirstTenth) {
+    apps::StreamResult r;
+    for (int i = 0; i < 9; ++i) r.done_s.push_back(0.5 + 0.1 * i);
+    EXPECT_EQ(r.SustainedFramesPerSecond(), 0.0);  // too few to tell
+    r.done_s = {2.0};                              // a slow first output
+    for (int i = 1; i < 20; ++i) r.done_s.push_back(2.0 + 0.05 * i);
+    // Outputs 2..19 (first tenth: 0 and 1): 17 intervals of 0.05 s.
+    EXPECT_NEAR(r.SustainedFramesPerSecond(), 20.0, 1e-9);
+    EXPECT_NEAR(r.ToJson()["sustained_frames_per_second"].get<double>(), 20.0, 1e-9);
 }
 
 // Documented timestamp policy: a frame whose timestamp does not increase (out of order or a
