@@ -30,7 +30,7 @@ struct StreamArgs {
     DibrArgs view;
     StreamMode mode = StreamMode::kOffline;
     double rate = 0;                // multiple of the recorded rate, > 0; 0 = as fast as possible
-    std::size_t queue_capacity = 1;  // live: frames waiting per node
+    std::size_t queue_capacity = 3;  // live: frames waiting per node (see StreamOptions)
     std::size_t max_in_flight = 6;   // offline: frames in the graph
     int status_every = 10;           // status line every N views when stderr is not a terminal
     bool compare = false;            // also run the sequential loop and compare outputs

@@ -101,7 +101,9 @@ struct StreamOptions {
     VirtualCamera target;              // the eye's camera (its pose relative to the colour camera)
     int stride = 1;                    // an output every stride-th depth frame, >= 1
     int max_frames = 0;                // outputs, 0 = all; the stream ends after the last one
-    std::size_t queue_capacity = 1;    // live: frames waiting in front of each node, >= 1
+    std::size_t queue_capacity = 3;    // live: frames waiting in front of each node, >= 1;
+                                       // 3 absorbs the start-up (the first fusion allocates
+                                       // the map: 100-150 ms, 3-4 periods at 30 Hz)
     std::size_t max_in_flight = 6;     // offline: frames between depth source and sink, >= 1
     std::size_t color_buffer = 8;      // recent colour frames the synchronizer keeps, >= 2
     /// Called by the sink node for every output, in order, on a TBB thread; may block (back
