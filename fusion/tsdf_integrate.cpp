@@ -757,6 +757,20 @@ LeafCount UpdateLeaf(const KernelContext& ctx, const LeafTask& task) {
 
 using Kernel = LeafCount (*)(const KernelContext&, const LeafTask&);
 
+/// Asks for the next leaf's buffers while the current one is updated: each leaf is visited once
+/// a frame, so its voxels come from beyond the caches, and the walk's first loads of them
+/// stalled (`vantage depth` built-in 100 frames, fusion 12.5-12.9 -> 11.6-12.1 ms a frame;
+/// two or four leaves ahead were no better).
+inline void PrefetchLeaf(const LeafTask& t) {
+    const auto ahead = [](const void* p, std::size_t bytes) {
+        const char* c = static_cast<const char*>(p);
+        for (std::size_t k = 0; k < bytes; k += 64) __builtin_prefetch(c + k, 1, 3);
+    };
+    ahead(t.tsdf->buffer().data(), sizeof(float) * FloatLeaf::SIZE);
+    ahead(t.weight->buffer().data(), sizeof(float) * FloatLeaf::SIZE);
+    if (t.color) ahead(t.color->buffer().data(), sizeof(std::int32_t) * ColorLeaf::SIZE);
+}
+
 template <Weighting kWeighting>
 Kernel PickKernel(bool carve, bool color) {
     if (carve)
@@ -991,6 +1005,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
         tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end),
                           [&](const tbb::blocked_range<std::size_t>& r) {
                               for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                                  if (i + 1 < r.end()) PrefetchLeaf(sc.tasks[i + 1]);
                                   sc.counts[i] = kernel(ctx, sc.tasks[i]);
                               }
                           });
