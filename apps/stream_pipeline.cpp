@@ -845,13 +845,14 @@ struct StreamPipeline::Impl {
             if (opt.sink) opt.sink(out);
         });
         if (!ok) return Discard();
-        const double latency_ms = 1e3 * Seconds(Clock::now() - f->released);
+        const auto done = Clock::now();  // the sink is done: latency and completion time
+        const double latency_ms = 1e3 * Seconds(done - f->released);
         ++sink_outputs;
         std::size_t dropped = 0;
         {
             std::lock_guard<std::mutex> lock(result_m);
             result.latency_ms.push_back(latency_ms);
-            result.done_s.push_back(Seconds(Clock::now() - start));
+            result.done_s.push_back(Seconds(done - start));
             result.outputs = sink_outputs;
             dropped = result.dropped_non_increasing_color + result.dropped_non_increasing_depth;
         }
@@ -863,7 +864,7 @@ struct StreamPipeline::Impl {
             StreamStatus s;
             s.outputs = sink_outputs;
             s.dropped = dropped;
-            s.elapsed_s = Seconds(Clock::now() - start);
+            s.elapsed_s = Seconds(done - start);
             s.latency_ms = latency_ms;
             opt.on_status(s);
         }

@@ -5,7 +5,8 @@
 ///
 ///   depth source ─┐                                   ┌─ token ─┐
 ///                 ├─► synchronizer ─► [join: frame, token] ─► fusion ─► raycast ─► restore
-///   colour source ┘                                                   ─► warp ─► disocclusion ─► sink
+///   colour source ┘                                                   ─► warp ─► disocclusion ─►
+///   sink
 ///
 /// - Sources: one thread each (a sensor is outside the graph), reading a Sequence in list order
 ///   and releasing every frame at its capture time on the stream clock (start + (t - t0) / rate),
@@ -21,9 +22,12 @@
 ///   Offline, a colour frame's pixels are read only once the synchronizer has picked it
 ///   (in the restore node), so unused colour frames cost nothing; live, the colour source
 ///   delivers decoded frames as a camera does.
-/// - Restore, warp, disocclusion, sink: serial nodes, each owning its solver's scratch; frames
+/// - Restore, warp, disocclusion: serial nodes, each owning its solver's scratch; frames
 ///   k, k+1, k+2 are in different stages at once. Every stage's inner loops are TBB-parallel
 ///   and thread-count independent, so the scheduling never changes a pixel.
+/// - Sink: a thread of its own, serving the frames in order (one tick per frame, as a serial
+///   node); a sink that blocks on a disk or a display idles no TBB worker. Each frame handed to
+///   it holds the graph (reserve_wait) until served, so the drain waits for the sink.
 ///
 /// Modes. Offline: every frame is processed and none dropped; the depth source waits while
 /// max_in_flight frames are between it and the sink, and the synchronizer decides a depth frame
@@ -106,8 +110,9 @@ struct StreamOptions {
                                        // the map: 100-150 ms, 3-4 periods at 30 Hz)
     std::size_t max_in_flight = 6;     // offline: frames between depth source and sink, >= 1
     std::size_t color_buffer = 8;      // recent colour frames the synchronizer keeps, >= 2
-    /// Called by the sink node for every output, in order, on a TBB thread; may block (back
-    /// pressure in offline mode, drops in live mode). An exception counts as the sink's.
+    /// Called for every output, in order, on the sink's own thread (not a TBB worker); may
+    /// block (back pressure in offline mode, drops in live mode). An exception counts as the
+    /// sink's.
     std::function<void(const StreamOutput&)> sink;
     /// Called after every output (e.g. a status line); must not throw.
     std::function<void(const StreamStatus&)> on_status;
