@@ -519,10 +519,14 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     cam.voxel_m = voxel_m;
     const Eigen::Matrix3f cam_from_volume_R = cam.R.transpose();
 
-    // 1. Leaves in the frustum, found through the tree (nodes outside it are skipped whole).
+    // 1. Leaves in the frustum, found through the tree (nodes outside it are skipped whole):
+    //    the lowest internal nodes serially, their leaves in parallel (each leaf's box is a scan
+    //    of its mask), concatenated in the nodes' order so that the index does not depend on the
+    //    thread count.
     const Frustum frustum = MakeFrustum(cam, options.near_m, options.far_m);
     std::vector<FrustumLeaf>& leaves = leaves_;
     leaves.clear();
+    nodes_.clear();
     const auto& root = volume.tsdf().tree().root();
     const auto node_box = [](const openvdb::CoordBBox& b, Eigen::Vector3f* lo,
                              Eigen::Vector3f* hi) {
@@ -531,29 +535,41 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         *hi = Eigen::Vector3f(b.max().x() + 2.f, b.max().y() + 2.f, b.max().z() + 2.f);
     };
     const bool use_weight = min_w > 0.f;
-    openvdb::tree::ValueAccessor<const FloatTree> wacc(volume.weight().tree());
     Eigen::Vector3f lo, hi;
     for (auto i5 = root.cbeginChildOn(); i5; ++i5) {
         node_box(i5->getNodeBoundingBox(), &lo, &hi);
         if (!frustum.Intersects(lo, hi)) continue;
         for (auto i4 = i5->cbeginChildOn(); i4; ++i4) {
             node_box(i4->getNodeBoundingBox(), &lo, &hi);
-            if (!frustum.Intersects(lo, hi)) continue;
-            for (auto il = i4->cbeginChildOn(); il; ++il) {
-                if (il->isEmpty()) continue;
-                const openvdb::CoordBBox box = ActiveBox(*il);
-                node_box(box, &lo, &hi);
-                if (!frustum.Intersects(lo, hi)) continue;
-                const float* weight = nullptr;
-                if (use_weight) {
-                    const FloatLeaf* w = wacc.probeConstLeaf(il->origin());
-                    if (w == nullptr) continue;  // shared topology: never
-                    weight = w->buffer().data();
-                }
-                leaves.push_back({&*il, il->buffer().data(), weight, box});
-            }
+            if (frustum.Intersects(lo, hi)) nodes_.push_back(&*i4);
         }
     }
+    if (node_leaves_.size() < nodes_.size()) node_leaves_.resize(nodes_.size());
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, nodes_.size()),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+            openvdb::tree::ValueAccessor<const FloatTree> wacc(volume.weight().tree());
+            Eigen::Vector3f leaf_lo, leaf_hi;
+            for (std::size_t k = r.begin(); k != r.end(); ++k) {
+                std::vector<FrustumLeaf>& mine = node_leaves_[k];
+                mine.clear();
+                for (auto il = nodes_[k]->cbeginChildOn(); il; ++il) {
+                    if (il->isEmpty()) continue;
+                    const openvdb::CoordBBox box = ActiveBox(*il);
+                    node_box(box, &leaf_lo, &leaf_hi);
+                    if (!frustum.Intersects(leaf_lo, leaf_hi)) continue;
+                    const float* weight = nullptr;
+                    if (use_weight) {
+                        const FloatLeaf* w = wacc.probeConstLeaf(il->origin());
+                        if (w == nullptr) continue;  // shared topology: never
+                        weight = w->buffer().data();
+                    }
+                    mine.push_back({&*il, il->buffer().data(), weight, box});
+                }
+            }
+        });
+    for (std::size_t k = 0; k < nodes_.size(); ++k)
+        leaves.insert(leaves.end(), node_leaves_[k].begin(), node_leaves_[k].end());
     out.leaves_in_frustum = leaves.size();
 
     // The dense leaf index over the frustum leaves' bounding box, if small enough.

@@ -95,6 +95,9 @@ class TsdfRaycaster {
    private:
     const TsdfVolume* volume_;
     std::vector<FrustumLeaf> leaves_;          // the frustum's leaves of the current render
+    std::vector<const openvdb::FloatGrid::TreeType::RootNodeType::ChildNodeType::ChildNodeType*>
+        nodes_;                                          // the frustum's lowest internal nodes
+    std::vector<std::vector<FrustumLeaf>> node_leaves_;  // leaves per entry of nodes_
     std::vector<std::int32_t> leaf_cells_;     // dense index into leaves_ (-1 = no leaf)
     std::vector<float> tile_near_, tile_far_;  // per-tile depth bounds of the frustum's leaves
     std::vector<float> coarse_;                // hits of the coarse pass, m (0 = miss)
