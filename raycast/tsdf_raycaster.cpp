@@ -473,6 +473,62 @@ inline float LeafExitZ(const Eigen::Vector3f& C, const Eigen::Vector3f& D, const
     return z_exit;
 }
 
+/// The leaves of `frustum` with their observed boxes (and weight buffers if use_weight), in
+/// tree order: the lowest internal nodes serially, their leaves in parallel (each leaf's box is
+/// a scan of its mask), concatenated in the nodes' order so that the result does not depend on
+/// the thread count. nodes and node_leaves are scratch.
+using LowestInternalNode = FloatTree::RootNodeType::ChildNodeType::ChildNodeType;
+void CollectFrustumLeaves(const TsdfVolume& volume,
+                          const Frustum& frustum,
+                          bool use_weight,
+                          std::vector<const LowestInternalNode*>* nodes,
+                          std::vector<std::vector<FrustumLeaf>>* node_leaves,
+                          std::vector<FrustumLeaf>* leaves) {
+    const auto node_box = [](const openvdb::CoordBBox& b, Eigen::Vector3f* lo,
+                             Eigen::Vector3f* hi) {
+        // Samples reach a voxel beyond a node's index box; normals at a hit, two.
+        *lo = Eigen::Vector3f(b.min().x() - 2.f, b.min().y() - 2.f, b.min().z() - 2.f);
+        *hi = Eigen::Vector3f(b.max().x() + 2.f, b.max().y() + 2.f, b.max().z() + 2.f);
+    };
+    nodes->clear();
+    leaves->clear();
+    Eigen::Vector3f lo, hi;
+    for (auto i5 = volume.tsdf().tree().root().cbeginChildOn(); i5; ++i5) {
+        node_box(i5->getNodeBoundingBox(), &lo, &hi);
+        if (!frustum.Intersects(lo, hi)) continue;
+        for (auto i4 = i5->cbeginChildOn(); i4; ++i4) {
+            node_box(i4->getNodeBoundingBox(), &lo, &hi);
+            if (frustum.Intersects(lo, hi)) nodes->push_back(&*i4);
+        }
+    }
+    if (node_leaves->size() < nodes->size()) node_leaves->resize(nodes->size());
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, nodes->size()),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+            openvdb::tree::ValueAccessor<const FloatTree> wacc(volume.weight().tree());
+            Eigen::Vector3f leaf_lo, leaf_hi;
+            for (std::size_t k = r.begin(); k != r.end(); ++k) {
+                std::vector<FrustumLeaf>& mine = (*node_leaves)[k];
+                mine.clear();
+                for (auto il = (*nodes)[k]->cbeginChildOn(); il; ++il) {
+                    if (il->isEmpty()) continue;
+                    const openvdb::CoordBBox box = ActiveBox(*il);
+                    node_box(box, &leaf_lo, &leaf_hi);
+                    if (!frustum.Intersects(leaf_lo, leaf_hi)) continue;
+                    const float* weight = nullptr;
+                    if (use_weight) {
+                        const FloatLeaf* w = wacc.probeConstLeaf(il->origin());
+                        if (w == nullptr) continue;  // shared topology: never
+                        weight = w->buffer().data();
+                    }
+                    mine.push_back({&*il, il->buffer().data(), weight, box});
+                }
+            }
+        });
+    for (std::size_t k = 0; k < nodes->size(); ++k)
+        leaves->insert(leaves->end(), (*node_leaves)[k].begin(), (*node_leaves)[k].end());
+}
+
 }  // namespace
 
 void RaycastOptions::Validate() const {
@@ -519,57 +575,10 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     cam.voxel_m = voxel_m;
     const Eigen::Matrix3f cam_from_volume_R = cam.R.transpose();
 
-    // 1. Leaves in the frustum, found through the tree (nodes outside it are skipped whole):
-    //    the lowest internal nodes serially, their leaves in parallel (each leaf's box is a scan
-    //    of its mask), concatenated in the nodes' order so that the index does not depend on the
-    //    thread count.
+    // 1. Leaves in the frustum, found through the tree (nodes outside it are skipped whole).
     const Frustum frustum = MakeFrustum(cam, options.near_m, options.far_m);
     std::vector<FrustumLeaf>& leaves = leaves_;
-    leaves.clear();
-    nodes_.clear();
-    const auto& root = volume.tsdf().tree().root();
-    const auto node_box = [](const openvdb::CoordBBox& b, Eigen::Vector3f* lo,
-                             Eigen::Vector3f* hi) {
-        // Samples reach a voxel beyond a node's index box; normals at a hit, two.
-        *lo = Eigen::Vector3f(b.min().x() - 2.f, b.min().y() - 2.f, b.min().z() - 2.f);
-        *hi = Eigen::Vector3f(b.max().x() + 2.f, b.max().y() + 2.f, b.max().z() + 2.f);
-    };
-    const bool use_weight = min_w > 0.f;
-    Eigen::Vector3f lo, hi;
-    for (auto i5 = root.cbeginChildOn(); i5; ++i5) {
-        node_box(i5->getNodeBoundingBox(), &lo, &hi);
-        if (!frustum.Intersects(lo, hi)) continue;
-        for (auto i4 = i5->cbeginChildOn(); i4; ++i4) {
-            node_box(i4->getNodeBoundingBox(), &lo, &hi);
-            if (frustum.Intersects(lo, hi)) nodes_.push_back(&*i4);
-        }
-    }
-    if (node_leaves_.size() < nodes_.size()) node_leaves_.resize(nodes_.size());
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, nodes_.size()),
-        [&](const tbb::blocked_range<std::size_t>& r) {
-            openvdb::tree::ValueAccessor<const FloatTree> wacc(volume.weight().tree());
-            Eigen::Vector3f leaf_lo, leaf_hi;
-            for (std::size_t k = r.begin(); k != r.end(); ++k) {
-                std::vector<FrustumLeaf>& mine = node_leaves_[k];
-                mine.clear();
-                for (auto il = nodes_[k]->cbeginChildOn(); il; ++il) {
-                    if (il->isEmpty()) continue;
-                    const openvdb::CoordBBox box = ActiveBox(*il);
-                    node_box(box, &leaf_lo, &leaf_hi);
-                    if (!frustum.Intersects(leaf_lo, leaf_hi)) continue;
-                    const float* weight = nullptr;
-                    if (use_weight) {
-                        const FloatLeaf* w = wacc.probeConstLeaf(il->origin());
-                        if (w == nullptr) continue;  // shared topology: never
-                        weight = w->buffer().data();
-                    }
-                    mine.push_back({&*il, il->buffer().data(), weight, box});
-                }
-            }
-        });
-    for (std::size_t k = 0; k < nodes_.size(); ++k)
-        leaves.insert(leaves.end(), node_leaves_[k].begin(), node_leaves_[k].end());
+    CollectFrustumLeaves(volume, frustum, min_w > 0.f, &nodes_, &node_leaves_, &leaves);
     out.leaves_in_frustum = leaves.size();
 
     // The dense leaf index over the frustum leaves' bounding box, if small enough.
