@@ -46,6 +46,9 @@ endforeach()
 find_package(OpenVDB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+# libdeflate (Debian's libdeflate-dev): the PNG decoder's inflate, 2-3x zlib's speed.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(libdeflate REQUIRED IMPORTED_TARGET libdeflate)
 
 add_subdirectory(datasets)
 add_subdirectory(fusion)

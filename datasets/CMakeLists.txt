@@ -21,9 +21,11 @@ vantage_add_library(NAME datasets
     middlebury_reader.cpp
     internal/parse.cpp
     internal/image_decode.cpp
+    internal/png_decode.cpp
     resample.cpp
     calibration_files.cpp
     synthetic.cpp
     synthetic_writer.cpp
   PUBLIC_LIBS vantage::core
-  PRIVATE_LIBS opencv_imgcodecs opencv_imgproc TBB::tbb nlohmann_json::nlohmann_json)
+  PRIVATE_LIBS opencv_imgcodecs opencv_imgproc TBB::tbb nlohmann_json::nlohmann_json
+    PkgConfig::libdeflate)

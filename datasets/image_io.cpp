@@ -53,7 +53,10 @@ void DepthEncoding::Validate() const {
 
 DepthImage ReadDepthImage(const std::string& path, const DepthEncoding& encoding) {
     encoding.Validate();
-    const cv::Mat raw = ReadRaw(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+    // The file's samples only live until they are converted: a per-thread scratch Mat, whose
+    // buffer the PNG decoder reuses frame after frame.
+    thread_local cv::Mat raw;
+    internal::DecodeImageFile(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE, &raw);
     DepthImage depth(raw.rows, raw.cols, 0.f);
     if (encoding.kind == DepthEncoding::Kind::kFloatMeters) {
         if (raw.type() != CV_32FC1) {
@@ -69,8 +72,8 @@ DepthImage ReadDepthImage(const std::string& path, const DepthEncoding& encoding
     if (raw.type() != CV_16UC1 && raw.type() != CV_8UC1) {
         throw IoError(path, "expected an 8- or 16-bit single-channel depth image");
     }
-    cv::Mat raw16;
-    raw.convertTo(raw16, CV_16U);
+    cv::Mat raw16 = raw;
+    if (raw.type() != CV_16UC1) raw.convertTo(raw16, CV_16U);
     const std::uint32_t invalid = encoding.invalid_value;
     if (encoding.kind == DepthEncoding::Kind::kScaled) {
         const double inv = 1.0 / encoding.units_per_m;

@@ -19,7 +19,7 @@ jobs="${FUZZ_JOBS:-2}"
 (( jobs >= 1 && jobs <= 2 )) || { echo "FUZZ_JOBS must be 1 or 2" >&2; exit 2; }
 
 all_targets=(tum_list tum_trajectory pose_matrix intrinsics_matrix camera_json redwood_log
-             replica_traj depth_image color_image middlebury_disparity cli_config)
+             replica_traj depth_image color_image middlebury_disparity png_decode cli_config)
 targets=("$@")
 (( ${#targets[@]} )) || targets=("${all_targets[@]}")
 
@@ -102,6 +102,10 @@ images color_image color "$ds"/7scenes_redkitchen/frame-000000.color.jpg \
     "$ds"/sun3d_studyroom/fragment-1-rgbd-frames/frame-000935.color.png \
     "$ds"/icl_nuim_livingroom1_open3d/RGBD/other_formats/NYU_color.ppm \
     "$ds"/middlebury2003_teddy_cones/teddy/im2.png
+images png_decode depth "$ds"/7scenes_redkitchen/frame-000000.depth.png \
+    "$ds"/replica_office0/office0/results/depth000000.png
+images png_decode color "$ds"/sun3d_studyroom/fragment-1-rgbd-frames/frame-000935.color.png \
+    "$ds"/middlebury2003_teddy_cones/teddy/im2.png
 images middlebury_disparity disparity "$ds"/middlebury2003_teddy_cones/teddy/disp2.pgm \
     "$ds"/middlebury2003_teddy_cones/cones/disp6.pgm
 for t in "${targets[@]}"; do
@@ -115,7 +119,7 @@ done
 # --- runs ----------------------------------------------------------------------------------------
 max_len_of() {
     case "$1" in
-        depth_image|color_image|middlebury_disparity) echo 16384 ;;
+        depth_image|color_image|middlebury_disparity|png_decode) echo 16384 ;;
         *) echo 4096 ;;
     esac
 }

@@ -8,7 +8,7 @@ packages=(
   libopenvdb-dev libeigen3-dev libopencv-dev libopencv-contrib-dev libtbb-dev libblosc-dev libboost-iostreams-dev
   libosmesa6-dev libgl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev nlohmann-json3-dev
+  libcli11-dev nlohmann-json3-dev libdeflate-dev
 )
 
 # The report's browser test renders report.html in headless Chromium (scripts/test.sh asks).

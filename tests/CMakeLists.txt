@@ -13,11 +13,12 @@ vantage_add_test(NAME datasets_test
     datasets/reader_errors_test.cpp
     datasets/parser_hardening_test.cpp
     datasets/synthetic_test.cpp
-  LIBS vantage::datasets TBB::tbb opencv_imgcodecs)
+    datasets/png_decode_test.cpp
+  LIBS vantage::datasets TBB::tbb opencv_imgcodecs PkgConfig::libdeflate)
 
 vantage_add_test(NAME datasets_realdata_test
   SRCS datasets/realdata_test.cpp
-  LIBS vantage::datasets
+  LIBS vantage::datasets opencv_imgcodecs
   LABELS realdata)
 
 vantage_add_test(NAME fusion_test

@@ -3,12 +3,12 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
-
 #include "datasets/error.h"
+#include "datasets/internal/png_decode.h"
 
 namespace vantage::internal {
 namespace {
@@ -154,6 +154,27 @@ Dims BmpSize(HeaderBytes& f) {
     return {static_cast<std::int32_t>(Le32(h + 18)), height < 0 ? -height : height};
 }
 
+/// True when the file starts with PNG's signature.
+bool IsPngFile(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    char m[4] = {0, 0, 0, 0};
+    in.read(m, sizeof m);
+    return in.gcount() == 4 && static_cast<unsigned char>(m[0]) == 0x89 && m[1] == 'P' &&
+           m[2] == 'N' && m[3] == 'G';
+}
+
+/// The whole file into *out (its capacity reused); false if it cannot be read.
+bool ReadWholeFile(const std::string& path, std::vector<std::uint8_t>* out) {
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
+    if (!in) return false;
+    const std::streamoff n = in.tellg();
+    if (n < 0) return false;
+    out->resize(static_cast<std::size_t>(n));
+    in.seekg(0);
+    in.read(reinterpret_cast<char*>(out->data()), n);
+    return in.gcount() == n;
+}
+
 }  // namespace
 
 cv::Size ReadImageHeaderSize(const std::string& path) {
@@ -189,15 +210,27 @@ cv::Size ReadImageHeaderSize(const std::string& path) {
 }
 
 cv::Mat DecodeImageFile(const std::string& path, int flags) {
-    ReadImageHeaderSize(path);
     cv::Mat img;
+    DecodeImageFile(path, flags, &img);
+    return img;
+}
+
+void DecodeImageFile(const std::string& path, int flags, cv::Mat* out) {
+    ReadImageHeaderSize(path);
     try {
-        img = cv::imread(path, flags);
+        if (IsPngFile(path)) {
+            // The file in memory: DecodePng's encodings decode fast, the rest through OpenCV.
+            thread_local std::vector<std::uint8_t> bytes;
+            if (!ReadWholeFile(path, &bytes)) throw IoError(path, "cannot read the image file");
+            if (!DecodePng(bytes.data(), bytes.size(), flags, out))
+                *out = cv::imdecode(bytes, flags);
+        } else {
+            *out = cv::imread(path, flags);
+        }
     } catch (const cv::Exception& e) {
         throw IoError(path, std::string("cannot decode the image: ") + e.what());
     }
-    if (img.empty()) throw IoError(path, "cannot decode the image (truncated or not an image)");
-    return img;
+    if (out->empty()) throw IoError(path, "cannot decode the image (truncated or not an image)");
 }
 
 }  // namespace vantage::internal

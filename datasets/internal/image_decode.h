@@ -24,4 +24,8 @@ cv::Size ReadImageHeaderSize(const std::string& path);
 ///         decoded (truncated or corrupt).
 cv::Mat DecodeImageFile(const std::string& path, int flags);
 
+/// The same into *out, reusing its buffer where the decoder can (see DecodePng): for a
+/// per-thread scratch Mat that is converted, not kept.
+void DecodeImageFile(const std::string& path, int flags, cv::Mat* out);
+
 }  // namespace vantage::internal

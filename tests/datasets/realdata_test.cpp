@@ -3,9 +3,16 @@
 // checked by reprojection. Outside CI a missing folder skips with its name.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <vector>
 
+#include "datasets/internal/png_decode.h"
 #include "datasets/readers.h"
 #include "datasets/sequence_stats.h"
 #include "tests/support/shared_datasets.h"
@@ -116,6 +123,46 @@ TEST(RealData, MiddleburyTeddyAndCones) {
     const Sequence cones = OpenSequence(root + "/cones", opt);
     EXPECT_EQ(cones.depth.size(), 2u);
     EXPECT_GT(ComputeDepthStats(cones, 2).valid_fraction, 0.9);
+}
+
+// Every dataset's PNG frames (a sample of each folder) take the fast decoder, and it gives
+// OpenCV's pixels: 16-bit depth as the readers ask for it, 8-bit colour as BGR.
+TEST(RealData, PngFramesDecodeFastAndAsOpenCvDoes) {
+    const std::string root = testing::SharedDatasetPath("");
+    VANTAGE_REQUIRE_DATASET_PATH(root);
+    std::map<fs::path, std::vector<fs::path>> by_folder;
+    for (const auto& e : fs::recursive_directory_iterator(root)) {
+        if (e.is_regular_file() && e.path().extension() == ".png")
+            by_folder[e.path().parent_path()].push_back(e.path());
+    }
+    std::vector<fs::path> pngs;  // up to 12 spread over each folder's frames
+    for (auto& [folder, files] : by_folder) {
+        std::sort(files.begin(), files.end());
+        const std::size_t step = std::max<std::size_t>(1, files.size() / 12);
+        for (std::size_t i = 0; i < files.size(); i += step) pngs.push_back(files[i]);
+    }
+    ASSERT_GT(pngs.size(), 30u);
+    std::size_t checked = 0, gray16 = 0, rgb8 = 0;
+    for (std::size_t i = 0; i < pngs.size(); ++i) {
+        std::ifstream in(pngs[i], std::ios::binary);
+        const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), {});
+        const cv::Mat probe = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+        ASSERT_FALSE(probe.empty()) << pngs[i];
+        const int flags =
+            probe.channels() == 1 ? (cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE) : cv::IMREAD_COLOR;
+        const std::optional<cv::Mat> fast = internal::DecodePng(bytes.data(), bytes.size(), flags);
+        ASSERT_TRUE(fast.has_value()) << pngs[i] << " left to OpenCV";
+        const cv::Mat ref = cv::imdecode(bytes, flags);
+        ASSERT_EQ(fast->type(), ref.type()) << pngs[i];
+        ASSERT_EQ(fast->size(), ref.size()) << pngs[i];
+        EXPECT_EQ(cv::norm(*fast, ref, cv::NORM_INF), 0) << pngs[i];
+        gray16 += fast->type() == CV_16UC1;
+        rgb8 += fast->type() == CV_8UC3;
+        ++checked;
+    }
+    EXPECT_GT(gray16, 20u);  // 7-Scenes, ICL-NUIM, Replica and SUN3D depth
+    EXPECT_GT(rgb8, 10u);    // Middlebury and SUN3D colour
+    EXPECT_EQ(checked, gray16 + rgb8);
 }
 
 }  // namespace

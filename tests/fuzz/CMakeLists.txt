@@ -8,7 +8,7 @@ option(VANTAGE_FUZZ "Build the libFuzzer targets (clang: -fsanitize=fuzzer,addre
 # name -> library the target parses with.
 set(vantage_fuzz_dataset_targets
   tum_list tum_trajectory pose_matrix intrinsics_matrix camera_json redwood_log replica_traj
-  depth_image color_image middlebury_disparity)
+  depth_image color_image middlebury_disparity png_decode)
 set(vantage_fuzz_cli_targets cli_config)
 
 if(VANTAGE_FUZZ)
@@ -42,7 +42,8 @@ if(VANTAGE_FUZZ)
     if(name IN_LIST vantage_fuzz_cli_targets)
       target_link_libraries(fuzz_${name} PRIVATE vantage_cli vantage_fuzz_support)
     else()
-      target_link_libraries(fuzz_${name} PRIVATE vantage::datasets vantage_fuzz_support)
+      target_link_libraries(fuzz_${name} PRIVATE vantage::datasets vantage_fuzz_support
+                            opencv_imgcodecs PkgConfig::libdeflate)
     endif()
   endforeach()
   # Seed corpora: small crops of the shared datasets' images (scripts/fuzz.sh).
@@ -60,7 +61,8 @@ else()
   endforeach()
   add_executable(fuzz_replay ${vantage_fuzz_srcs})
   target_compile_options(fuzz_replay PRIVATE ${VANTAGE_WARNING_FLAGS})
-  target_link_libraries(fuzz_replay PRIVATE vantage::datasets vantage_cli)
+  target_link_libraries(fuzz_replay PRIVATE vantage::datasets vantage_cli opencv_imgcodecs
+                        PkgConfig::libdeflate)
   foreach(name ${vantage_fuzz_dataset_targets} ${vantage_fuzz_cli_targets})
     add_test(NAME fuzz_replay.${name}
              COMMAND fuzz_replay --target ${name} ${CMAKE_CURRENT_SOURCE_DIR}/regressions
