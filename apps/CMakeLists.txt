@@ -14,6 +14,7 @@ add_library(vantage_cli STATIC
   bench_restore_command.cpp
   dibr_command.cpp
   bench_dibr_command.cpp
+  bench_decode_command.cpp
   view_options.cpp
   stream_pipeline.cpp
   stream_command.cpp

@@ -18,6 +18,7 @@
 
 #include "apps/cli.h"
 #include "apps/dibr_command.h"
+#include "apps/scratch_dir.h"
 #include "apps/stats.h"
 #include "apps/view_options.h"
 #include "datasets/image_io.h"
@@ -28,21 +29,6 @@ namespace vantage::apps {
 namespace {
 
 namespace fs = std::filesystem;
-
-// A temporary folder removed at scope exit.
-struct ScratchDir {
-    fs::path path;
-    ScratchDir() {
-        std::random_device rd;
-        path = fs::temp_directory_path() /
-               ("vantage_bench_dibr_" + std::to_string(rd()) + std::to_string(rd()));
-        fs::create_directories(path);
-    }
-    ~ScratchDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-};
 
 // Forward warping by point splatting (VSRS style): every valid pixel to its nearest target
 // pixel, the nearest depth wins. Holes are the pixels no point hit.
@@ -240,7 +226,7 @@ nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
     j["context"]["eye_in_screen_m"] = {0, 0, 0.15};
     // Speed: the built-in scene (sensor model on), single-frame depth, the eye at 15 cm.
     {
-        ScratchDir tmp;
+        ScratchDir tmp("vantage_bench_dibr_");
         SynthOptions so;
         so.num_color_frames = 12;
         WriteSyntheticSequence(so, tmp.path.string());
@@ -270,7 +256,7 @@ nlohmann::json RunBenchDibr(const BenchDibrArgs& args) {
         for (const DepthProtocol p :
              {DepthProtocol::kSingle, DepthProtocol::kIntegrated, DepthProtocol::kCarved}) {
             std::cerr << "bench dibr: sun3d " << ToString(p) << "\n";
-            ScratchDir tmp;
+            ScratchDir tmp("vantage_bench_dibr_");
             DibrArgs a;
             a.dataset = sun.string();
             a.out_dir = tmp.path.string();

@@ -114,6 +114,7 @@ void RegisterAllCommands(CLI::App& app, CommandSet& commands) {
     RegisterBenchRaycast(*bench, commands);
     RegisterBenchRestore(*bench, commands);
     RegisterBenchDibr(*bench, commands);
+    RegisterBenchDecode(*bench, commands);
 }
 
 void PrepareOutputDir(const std::string& dir, bool overwrite) {

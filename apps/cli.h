@@ -82,5 +82,6 @@ void RegisterBenchFusion(CLI::App& bench, CommandSet& set);
 void RegisterBenchRaycast(CLI::App& bench, CommandSet& set);
 void RegisterBenchRestore(CLI::App& bench, CommandSet& set);
 void RegisterBenchDibr(CLI::App& bench, CommandSet& set);
+void RegisterBenchDecode(CLI::App& bench, CommandSet& set);
 
 }  // namespace vantage::apps

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <sstream>
 
 #include "apps/commands.h"
@@ -279,6 +280,27 @@ TEST(Cli, RunInfoValidatesArguments) {
     args.dataset = ".";
     args.max_dt_s = 0;
     EXPECT_THROW(RunInfo(args), InvalidArgument);
+}
+
+TEST(Cli, BenchDecodeComparesWithOpenCvOnTheBuiltInScene) {
+    testing::TempDir dir;
+    const std::string json_path = dir.file("decode.json");
+    const CliRun r = Vantage("bench decode --files 2 --runs 1 --json " + json_path);
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::ifstream in(json_path);
+    const nlohmann::json j = nlohmann::json::parse(in);
+    std::set<std::string> kinds;
+    for (const auto& row : j["rows"]) {
+        EXPECT_EQ(row["set"], "builtin");
+        EXPECT_EQ(row["files"].get<int>(), 2);
+        EXPECT_EQ(row["identical"].get<int>(), 2) << row.dump();  // the same pixels as OpenCV
+        EXPECT_GT(row["vantage_ms_median"].get<double>(), 0.0);
+        kinds.insert(row["kind"].get<std::string>());
+    }
+    EXPECT_EQ(kinds, (std::set<std::string>{"grey16", "colour"}));
+    EXPECT_EQ(Vantage("bench decode --runs 0 --json " + json_path).code, 2);
+    EXPECT_NE(Vantage("bench decode --datasets " + dir.file("none") + " --json " + json_path).code,
+              0);
 }
 
 }  // namespace
