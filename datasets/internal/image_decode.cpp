@@ -216,14 +216,21 @@ cv::Mat DecodeImageFile(const std::string& path, int flags) {
 }
 
 void DecodeImageFile(const std::string& path, int flags, cv::Mat* out) {
-    ReadImageHeaderSize(path);
+    const cv::Size size = ReadImageHeaderSize(path);
     try {
-        if (IsPngFile(path)) {
-            // The file in memory: DecodePng's encodings decode fast, the rest through OpenCV.
+        // A PNG in memory: DecodePng's encodings decode fast, the rest through OpenCV. Not a
+        // file larger than its pixels could need (8 bytes each, plus 1 MiB of other chunks):
+        // that one OpenCV streams from disk, as before, instead of it being read whole.
+        std::error_code ec;
+        const std::uintmax_t file_bytes = std::filesystem::file_size(path, ec);
+        const std::uintmax_t plausible =
+            8ull * static_cast<std::uintmax_t>(size.area()) + (1ull << 20);
+        if (!ec && file_bytes <= plausible && IsPngFile(path)) {
             thread_local std::vector<std::uint8_t> bytes;
             if (!ReadWholeFile(path, &bytes)) throw IoError(path, "cannot read the image file");
             if (!DecodePng(bytes.data(), bytes.size(), flags, out))
                 *out = cv::imdecode(bytes, flags);
+            if (bytes.capacity() > kKeptScratchBytes) std::vector<std::uint8_t>().swap(bytes);
         } else {
             *out = cv::imread(path, flags);
         }

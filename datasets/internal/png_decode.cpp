@@ -231,6 +231,8 @@ bool DecodePng(const std::uint8_t* bytes, std::size_t size, int flags, cv::Mat* 
         }
         prev = row;
     }
+    if (s.filtered.capacity() > kKeptScratchBytes) std::vector<std::uint8_t>().swap(s.filtered);
+    if (s.idat.capacity() > kKeptScratchBytes) std::vector<std::uint8_t>().swap(s.idat);
     return true;
 }
 

@@ -20,6 +20,10 @@
 
 namespace vantage::internal {
 
+/// Per-thread scratch buffers larger than this are released after use rather than kept for the
+/// next frame (a frame of a few megapixels stays well below it).
+constexpr std::size_t kKeptScratchBytes = std::size_t{64} << 20;
+
 /// Decodes a whole PNG file held in memory, as cv::imdecode(bytes, flags) would, for:
 ///   - 8- or 16-bit greyscale with cv::IMREAD_UNCHANGED or cv::IMREAD_ANYDEPTH (with or
 ///     without cv::IMREAD_GRAYSCALE, which is 0): CV_8UC1 or CV_16UC1; 8-bit greyscale also

@@ -351,5 +351,25 @@ TEST(PngDecode, IntoAMatReusesItsBufferAndLeavesNothingBehind) {
     }
 }
 
+TEST(PngDecode, AFileLargerThanItsPixelsCouldNeedStillDecodes) {
+    // 2 MiB after IEND: more than a 6x4 image could need, so the file is not read whole but
+    // streamed by OpenCV, which stops at IEND.
+    const cv::Mat img = RandomImage(CV_16UC1, 4, 6, 31);
+    Bytes png = EncodePng(img);
+    png.resize(png.size() + (std::size_t{2} << 20), 0xAB);
+    testing::TempDir dir;
+    const std::string path = dir.file("padded.png");
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fwrite(png.data(), 1, png.size(), f);
+    std::fclose(f);
+    DepthEncoding units;
+    units.units_per_m = 1.0;
+    const DepthImage d = ReadDepthImage(path, units);
+    for (int v = 0; v < img.rows; ++v)
+        for (int u = 0; u < img.cols; ++u)
+            ASSERT_EQ(d(v, u), static_cast<float>(img.at<std::uint16_t>(v, u)));
+}
+
 }  // namespace
 }  // namespace vantage
