@@ -280,6 +280,14 @@ struct StreamPipeline::Impl {
     std::size_t sink_ticks = 0;
     bool sink_quit = false;
 
+    /// A serial node's body: one tick runs `body` once.
+    auto Runs(void (Impl::*body)()) {
+        return [this, body](Tick) {
+            (this->*body)();
+            return flow::continue_msg();
+        };
+    }
+
     static std::size_t Capacity(const StreamOptions& o) {
         return o.mode == StreamMode::kLive ? o.queue_capacity : 0;
     }
@@ -304,12 +312,7 @@ struct StreamPipeline::Impl {
           in_warp(Capacity(opt)),
           in_disocc(Capacity(opt)),
           in_sink(Capacity(opt)),
-          sync_node(g,
-                    flow::serial,
-                    [this](Tick) {
-                        SyncBody();
-                        return flow::continue_msg();
-                    }),
+          sync_node(g, flow::serial, Runs(&Impl::SyncBody)),
           fusion_join(g),
           fusion_node(g,
                       flow::serial,
@@ -317,28 +320,10 @@ struct StreamPipeline::Impl {
                           FusionBody();
                           return flow::continue_msg();
                       }),
-          raycast_node(g,
-                       flow::serial,
-                       [this](Tick) {
-                           RaycastBody();
-                           return flow::continue_msg();
-                       }),
-          restore_node(g,
-                       flow::serial,
-                       [this](Tick) {
-                           RestoreBody();
-                           return flow::continue_msg();
-                       }),
-          warp_node(g,
-                    flow::serial,
-                    [this](Tick) {
-                        WarpBody();
-                        return flow::continue_msg();
-                    }),
-          disocc_node(g, flow::serial, [this](Tick) {
-              DisoccBody();
-              return flow::continue_msg();
-          }) {
+          raycast_node(g, flow::serial, Runs(&Impl::RaycastBody)),
+          restore_node(g, flow::serial, Runs(&Impl::RestoreBody)),
+          warp_node(g, flow::serial, Runs(&Impl::WarpBody)),
+          disocc_node(g, flow::serial, Runs(&Impl::DisoccBody)) {
         VANTAGE_CHECK_ARG(!seq.color.empty(), "the sequence has no colour frames");
         VANTAGE_CHECK_ARG(!seq.depth.empty(), "the sequence has no depth frames");
         out_K = opt.depth.width > 0 ? CropResize::To(seq.color_K.width, seq.color_K.height,

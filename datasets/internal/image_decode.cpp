@@ -154,15 +154,6 @@ Dims BmpSize(HeaderBytes& f) {
     return {static_cast<std::int32_t>(Le32(h + 18)), height < 0 ? -height : height};
 }
 
-/// True when the file starts with PNG's signature.
-bool IsPngFile(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    char m[4] = {0, 0, 0, 0};
-    in.read(m, sizeof m);
-    return in.gcount() == 4 && static_cast<unsigned char>(m[0]) == 0x89 && m[1] == 'P' &&
-           m[2] == 'N' && m[3] == 'G';
-}
-
 /// The whole file into *out (its capacity reused); false if it cannot be read.
 bool ReadWholeFile(const std::string& path, std::vector<std::uint8_t>* out) {
     std::ifstream in(path, std::ios::binary | std::ios::ate);
@@ -175,9 +166,14 @@ bool ReadWholeFile(const std::string& path, std::vector<std::uint8_t>* out) {
     return in.gcount() == n;
 }
 
-}  // namespace
+/// What the header says, and what DecodeImageFile needs besides: the format and the file size.
+struct Header {
+    cv::Size size;
+    bool png = false;
+    std::uint64_t file_bytes = 0;
+};
 
-cv::Size ReadImageHeaderSize(const std::string& path) {
+Header ReadHeader(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) throw IoError(path, "file does not exist");
     HeaderBytes f(path);
@@ -186,7 +182,8 @@ cv::Size ReadImageHeaderSize(const std::string& path) {
         f.Fail("not an image (too short)");
     }
     Dims d;
-    if (m[0] == 0x89 && m[1] == 'P' && m[2] == 'N' && m[3] == 'G') {
+    const bool png = m[0] == 0x89 && m[1] == 'P' && m[2] == 'N' && m[3] == 'G';
+    if (png) {
         d = PngSize(f);
     } else if (m[0] == 0xFF && m[1] == 0xD8) {
         d = JpegSize(f);
@@ -206,8 +203,12 @@ cv::Size ReadImageHeaderSize(const std::string& path) {
                " pixels, more than vantage's limit of " + std::to_string(kMaxImagePixels) +
                " (corrupt file?)");
     }
-    return {static_cast<int>(d.width), static_cast<int>(d.height)};
+    return {{static_cast<int>(d.width), static_cast<int>(d.height)}, png, f.size()};
 }
+
+}  // namespace
+
+cv::Size ReadImageHeaderSize(const std::string& path) { return ReadHeader(path).size; }
 
 cv::Mat DecodeImageFile(const std::string& path, int flags) {
     cv::Mat img;
@@ -216,16 +217,14 @@ cv::Mat DecodeImageFile(const std::string& path, int flags) {
 }
 
 void DecodeImageFile(const std::string& path, int flags, cv::Mat* out) {
-    const cv::Size size = ReadImageHeaderSize(path);
+    const Header header = ReadHeader(path);
     try {
         // A PNG in memory: DecodePng's encodings decode fast, the rest through OpenCV. Not a
         // file larger than its pixels could need (8 bytes each, plus 1 MiB of other chunks):
         // that one OpenCV streams from disk, as before, instead of it being read whole.
-        std::error_code ec;
-        const std::uintmax_t file_bytes = std::filesystem::file_size(path, ec);
-        const std::uintmax_t plausible =
-            8ull * static_cast<std::uintmax_t>(size.area()) + (1ull << 20);
-        if (!ec && file_bytes <= plausible && IsPngFile(path)) {
+        const std::uint64_t plausible =
+            8ull * static_cast<std::uint64_t>(header.size.area()) + (1ull << 20);
+        if (header.png && header.file_bytes <= plausible) {
             thread_local std::vector<std::uint8_t> bytes;
             if (!ReadWholeFile(path, &bytes)) throw IoError(path, "cannot read the image file");
             if (!DecodePng(bytes.data(), bytes.size(), flags, out))
