@@ -94,7 +94,7 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     TsdfVolume volume(args.fusion);
     std::vector<double> integrate_ms;
     std::size_t fused = 0, dropped = 0, with_color = 0;
-    double sum_leaves = 0, sum_voxels = 0, sum_carved = 0, sum_new = 0;
+    double sum_leaves = 0, sum_voxels = 0, sum_carved = 0, sum_new = 0, sum_visited = 0;
     std::size_t leaves_refused = 0;
     std::string stopped;  // why fusion stopped early (the memory cap), "" = it did not
     Progress progress(picked.size(), args.progress_every, args.quiet);
@@ -122,6 +122,7 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
         sum_leaves += st.leaves_updated;
         sum_voxels += st.voxels_updated;
         sum_carved += st.voxels_carved;
+        sum_visited += st.voxels_visited;
         sum_new += st.leaves_allocated;
         ++fused;
         with_color += color.has_value();
@@ -174,7 +175,8 @@ nlohmann::json RunReconstruct(const ReconstructArgs& args) {
     j["per_frame_mean"] = {{"leaves_updated", sum_leaves / fused},
                            {"leaves_allocated", sum_new / fused},
                            {"voxels_updated", sum_voxels / fused},
-                           {"voxels_carved", sum_carved / fused}};
+                           {"voxels_carved", sum_carved / fused},
+                           {"voxels_visited", sum_visited / fused}};
     j["fusion_seconds_total"] = total_s;
     j["mesh_seconds"] = mesh_s;
     j["mesh"] = {{"vertices", mesh.vertices.size()}, {"triangles", mesh.triangles.size()}};

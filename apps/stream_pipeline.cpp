@@ -41,6 +41,7 @@ struct Frame {
     Clock::time_point released;  // capture time on the stream clock
     DepthImage depth_raw;        // the depth camera's image
     std::optional<Pose> world_from_depth;
+    PreparedDepthFrame prepared;  // fusion's frame-only part, made by the synchronizer
     bool render = false;
     std::string no_output;  // why it gives no view (render == false)
     std::size_t color_index = 0;
@@ -702,7 +703,32 @@ struct StreamPipeline::Impl {
                 RequestStop();  // as `vantage dibr --max-frames`: nothing after the last view
             }
         }
+        if (fuse) Prepare(*f);
         Forward(in_fusion, nullptr, f);
+    }
+
+    /// The depth frame fusion integrates.
+    DepthFrame FusedFrame(const Frame& f) const {
+        DepthFrame df;
+        df.t = f.depth_t;
+        df.depth = f.depth_raw;
+        df.K = seq.depth_K;
+        df.world_from_cam = *f.world_from_depth;
+        return df;
+    }
+
+    /// Fusion's part that reads only the frame (depth bounds, band leaves: TsdfVolume::Prepare),
+    /// done here, while the fusion -> raycast chain that holds the volume works on the frames
+    /// before: that chain bounds the graph's throughput. Counted as the synchronizer's time. A
+    /// frame Prepare rejects is left unprepared: fusion then reports the same error.
+    void Prepare(Frame& f) {
+        const auto t_start = Clock::now();
+        try {
+            f.prepared = volume->Prepare(FusedFrame(f));
+        } catch (const std::exception&) {
+        }
+        c_sync.busy_ns +=
+            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t_start).count();
     }
 
     // ---- fusion and raycast: the TSDF's writer and reader ---------------------------------
@@ -716,12 +742,8 @@ struct StreamPipeline::Impl {
         const FramePtr f = *p;
         const bool ok = Work(c_fusion, f->depth_index, f->depth_t, [&] {
             if (!fuse) return;
-            DepthFrame df;
-            df.t = f->depth_t;
-            df.depth = f->depth_raw;
-            df.K = seq.depth_K;
-            df.world_from_cam = *f->world_from_depth;
-            volume->Integrate(df, nullptr);
+            volume->Integrate(FusedFrame(*f), nullptr, f->prepared);
+            f->prepared = PreparedDepthFrame();  // its buffers are not needed any more
         });
         if (!ok) {
             Discard();

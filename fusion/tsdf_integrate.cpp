@@ -28,6 +28,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <type_traits>
 #include <vector>
@@ -812,30 +813,138 @@ void CollectFrustumLeaves(FloatTree& tree,
 
 }  // namespace
 
+/// A thread's leaves for fusing a fresh band leaf before it is known to be needed.
+struct FreshScratch {
+    FloatLeaf tsdf, weight;
+    std::unique_ptr<ColorLeaf> color;
+};
+/// A fresh leaf's fused copies, to be added to the grids.
+struct KeptLeaves {
+    std::unique_ptr<FloatLeaf> tsdf, weight;
+    std::unique_ptr<ColorLeaf> color;
+};
+
 struct TsdfVolume::Scratch {
     DepthRangePyramid pyramid;
     tbb::enumerable_thread_specific<LeafSet> sets;
     std::vector<std::uint64_t> band;
     std::vector<FloatLeaf*> extra;
-    std::vector<LeafTask> tasks;  // fresh leaves first, then existing ones
-    std::vector<LeafTask> existing;
-    std::size_t n_fresh = 0;
-    std::vector<LeafCount> counts;
+    std::vector<LeafTask> found;       // per band leaf: its existing leaves (tsdf null: none)
+    std::vector<LeafTask> tasks;       // the existing leaves to update
+    std::vector<std::uint64_t> fresh;  // band leaves not allocated yet
+    std::vector<LeafCount> counts, fresh_counts;
+    std::vector<KeptLeaves> kept;  // per fresh leaf: its copies when a band voxel reached it
+    tbb::enumerable_thread_specific<FreshScratch> fresh_scratch;
 };
 
-IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame* color) {
-    const auto start = std::chrono::steady_clock::now();
+struct PreparedDepthFrame::Impl {
+    DepthRangePyramid pyramid;
+    std::vector<std::uint64_t> band;  // sorted, unique
+    std::size_t valid_pixels = 0;
+    // What it was made for.
+    const void* depth_data = nullptr;
+    int rows = 0, cols = 0;
+    PinholeIntrinsics K;
+    Pose world_from_cam;
+    Eigen::Vector3d origin_m;
+
+    bool Matches(const DepthFrame& f, const Eigen::Vector3d& origin) const {
+        return f.depth.data == depth_data && f.depth.rows == rows && f.depth.cols == cols &&
+               f.K.fx == K.fx && f.K.fy == K.fy && f.K.cx == K.cx && f.K.cy == K.cy &&
+               f.K.width == K.width && f.K.height == K.height &&
+               f.world_from_cam.matrix() == world_from_cam.matrix() && origin == origin_m;
+    }
+};
+
+PreparedDepthFrame::PreparedDepthFrame() = default;
+PreparedDepthFrame::~PreparedDepthFrame() = default;
+PreparedDepthFrame::PreparedDepthFrame(PreparedDepthFrame&&) noexcept = default;
+PreparedDepthFrame& PreparedDepthFrame::operator=(PreparedDepthFrame&&) noexcept = default;
+bool PreparedDepthFrame::ready() const { return impl_ != nullptr; }
+
+namespace {
+
+void ValidateDepthFrame(const DepthFrame& frame, const char* who) {
     frame.K.Validate();
     VANTAGE_CHECK_ARG(frame.depth.cols == frame.K.width && frame.depth.rows == frame.K.height,
-                      "TsdfVolume::Integrate: depth is " << frame.depth.cols << "x"
-                                                         << frame.depth.rows << " but K is "
-                                                         << frame.K.width << "x" << frame.K.height);
+                      who << ": depth is " << frame.depth.cols << "x" << frame.depth.rows
+                          << " but K is " << frame.K.width << "x" << frame.K.height);
     // The kernel forms pixel indices from 16-bit coordinates.
     VANTAGE_CHECK_ARG(frame.K.width < (1 << 15) && frame.K.height < (1 << 15),
-                      "TsdfVolume::Integrate: depth images are at most 32767 pixels wide and "
-                      "tall, got "
+                      who << ": depth images are at most 32767 pixels wide and tall, got "
                           << frame.K.width << "x" << frame.K.height);
-    ValidatePose(frame.world_from_cam, "TsdfVolume::Integrate depth pose");
+    ValidatePose(frame.world_from_cam, std::string(who) + " depth pose");
+}
+
+/// Steps 1 and 2 of Integrate, which read only the frame: the depth bounds per tile and the
+/// band leaves (sorted, unique) into *band. Returns the number of usable pixels (0: *band is
+/// left empty).
+std::size_t FindBand(const DepthFrame& frame,
+                     const Geometry& g,
+                     const FusionOptions& o,
+                     DepthRangePyramid* pyramid,
+                     tbb::enumerable_thread_specific<LeafSet>* sets,
+                     std::vector<std::uint64_t>* band) {
+    band->clear();
+    // 1. Depth bounds per tile.
+    const std::size_t valid = pyramid->Build(frame.depth, o.depth_min_m, o.depth_max_m);
+    if (valid == 0) return 0;
+    // 2. Band leaves, deduplicated per task, merged and sorted.
+    for (LeafSet& set : *sets) set.Clear();
+    const int top = std::min(1, pyramid->levels() - 1);  // 8x8-pixel tiles
+    const float trunc = static_cast<float>(o.trunc_m());
+    const float split_m = kLeafDim * static_cast<float>(o.voxel_size_m);
+    tbb::parallel_for(tbb::blocked_range<int>(0, pyramid->TilesY(top)),
+                      [&](const tbb::blocked_range<int>& r) {
+                          BandLeafFinder finder(g, *pyramid, trunc, split_m, &sets->local());
+                          for (int ty = r.begin(); ty < r.end(); ++ty) {
+                              for (int tx = 0; tx < pyramid->TilesX(top); ++tx) {
+                                  finder.VisitTile(top, tx, ty);
+                              }
+                          }
+                      });
+    for (const LeafSet& set : *sets) set.AppendTo(*band);
+    std::sort(band->begin(), band->end());
+    band->erase(std::unique(band->begin(), band->end()), band->end());
+    return valid;
+}
+
+}  // namespace
+
+PreparedDepthFrame TsdfVolume::Prepare(const DepthFrame& frame) const {
+    ValidateDepthFrame(frame, "TsdfVolume::Prepare");
+    PreparedDepthFrame out;
+    if (!origin_set_) return out;  // the first Integrate chooses the origin
+    auto impl = std::make_unique<PreparedDepthFrame::Impl>();
+    impl->depth_data = frame.depth.data;
+    impl->rows = frame.depth.rows;
+    impl->cols = frame.depth.cols;
+    impl->K = frame.K;
+    impl->world_from_cam = frame.world_from_cam;
+    impl->origin_m = origin_m_;
+    const Geometry g =
+        MakeGeometry(frame.K, frame.world_from_cam, origin_m_, options_.voxel_size_m);
+    tbb::enumerable_thread_specific<LeafSet> sets;
+    impl->valid_pixels = FindBand(frame, g, options_, &impl->pyramid, &sets, &impl->band);
+    out.impl_ = std::move(impl);
+    return out;
+}
+
+IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame* color) {
+    return IntegrateWith(frame, color, nullptr);
+}
+
+IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame,
+                                       const ColorFrame* color,
+                                       const PreparedDepthFrame& prepared) {
+    return IntegrateWith(frame, color, &prepared);
+}
+
+IntegrationStats TsdfVolume::IntegrateWith(const DepthFrame& frame,
+                                           const ColorFrame* color,
+                                           const PreparedDepthFrame* prepared) {
+    const auto start = std::chrono::steady_clock::now();
+    ValidateDepthFrame(frame, "TsdfVolume::Integrate");
     const bool use_color = color_ && color && !color->image.empty();
     if (use_color) {
         color->K.Validate();
@@ -866,13 +975,19 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
 
     IntegrationStats stats;
     const double voxel_d = options_.voxel_size_m;
-    const float voxel = static_cast<float>(voxel_d);
     const float trunc = static_cast<float>(options_.trunc_m());
     const float dmin = options_.depth_min_m, dmax = options_.depth_max_m;
     const Geometry g = MakeGeometry(frame.K, frame.world_from_cam, origin_m_, voxel_d);
 
-    // 1. Depth bounds per tile.
-    stats.valid_pixels = sc.pyramid.Build(frame.depth, dmin, dmax);
+    // 1.-2. Depth bounds per tile and band leaves: prepared, or found now.
+    const PreparedDepthFrame::Impl* prep =
+        prepared && prepared->impl_ && prepared->impl_->Matches(frame, origin_m_)
+            ? prepared->impl_.get()
+            : nullptr;
+    const DepthRangePyramid& pyramid = prep ? prep->pyramid : sc.pyramid;
+    const std::vector<std::uint64_t>& band = prep ? prep->band : sc.band;
+    stats.valid_pixels =
+        prep ? prep->valid_pixels : FindBand(frame, g, options_, &sc.pyramid, &sc.sets, &sc.band);
     if (stats.valid_pixels == 0) {  // nothing to fuse, and carving needs a usable pixel too
         ++frames_;
         stats.seconds =
@@ -880,63 +995,50 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
         return stats;
     }
 
-    // 2. Band leaves, deduplicated per task, merged and sorted.
-    for (LeafSet& set : sc.sets) set.Clear();
-    const int top = std::min(1, sc.pyramid.levels() - 1);  // 8x8-pixel tiles
-    const float split_m = kLeafDim * voxel;
-    tbb::parallel_for(tbb::blocked_range<int>(0, sc.pyramid.TilesY(top)),
-                      [&](const tbb::blocked_range<int>& r) {
-                          BandLeafFinder finder(g, sc.pyramid, trunc, split_m, &sc.sets.local());
-                          for (int ty = r.begin(); ty < r.end(); ++ty) {
-                              for (int tx = 0; tx < sc.pyramid.TilesX(top); ++tx) {
-                                  finder.VisitTile(top, tx, ty);
-                              }
-                          }
-                      });
-    sc.band.clear();
-    for (const LeafSet& set : sc.sets) set.AppendTo(sc.band);
-    std::sort(sc.band.begin(), sc.band.end());
-    sc.band.erase(std::unique(sc.band.begin(), sc.band.end()), sc.band.end());
-
-    // 3. Serial topology change on all grids (never from several threads).
+    // 3. Topology. The band's existing leaves are found in parallel (probes only read the
+    //    tree; the accessors are unregistered, as nothing changes the topology meanwhile).
     auto& tsdf_tree = tsdf_->tree();
     auto& weight_tree = weight_->tree();
     ColorGrid::TreeType* color_tree = color_ ? &color_->tree() : nullptr;
+    sc.found.resize(band.size());
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, band.size(), 512),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+            openvdb::tree::ValueAccessor<FloatTree, false> ta(tsdf_tree), wa(weight_tree);
+            std::optional<openvdb::tree::ValueAccessor<ColorGrid::TreeType, false>> ca;
+            if (color_tree) ca.emplace(*color_tree);
+            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                const Coord c = UnpackLeafOrigin(band[i]);
+                LeafTask t;
+                t.tsdf = ta.probeLeaf(c);
+                if (t.tsdf) {
+                    t.weight = wa.probeLeaf(c);
+                    if (ca) t.color = ca->probeLeaf(c);
+                }
+                sc.found[i] = t;
+            }
+        });
+    sc.tasks.clear();
+    sc.fresh.clear();
+    for (std::size_t i = 0; i < band.size(); ++i) {
+        if (sc.found[i].tsdf) {
+            sc.tasks.push_back(sc.found[i]);
+        } else {
+            sc.fresh.push_back(band[i]);
+        }
+    }
     openvdb::FloatGrid::Accessor tsdf_acc = tsdf_->getAccessor();
     openvdb::FloatGrid::Accessor weight_acc = weight_->getAccessor();
     std::unique_ptr<ColorGrid::Accessor> color_acc;
     if (color_) color_acc = std::make_unique<ColorGrid::Accessor>(color_->getAccessor());
-    // Fresh leaves first: tasks [0, n_fresh) are new leaves, the rest existing ones. Fresh
-    // leaves hold nothing yet, so they can be fused and dropped again without loss, which is
-    // what the memory cap needs.
-    sc.tasks.clear();
-    sc.existing.clear();
-    for (const std::uint64_t key : sc.band) {
-        const Coord c = UnpackLeafOrigin(key);
-        LeafTask t;
-        t.tsdf = tsdf_acc.probeLeaf(c);
-        if (t.tsdf) {
-            t.weight = weight_acc.probeLeaf(c);
-            if (color_acc) t.color = color_acc->probeLeaf(c);
-            sc.existing.push_back(t);
-        } else {
-            t.fresh = true;
-            t.tsdf = tsdf_acc.touchLeaf(c);
-            t.weight = weight_acc.touchLeaf(c);
-            if (color_acc) t.color = color_acc->touchLeaf(c);
-            sc.tasks.push_back(t);
-        }
-    }
-    sc.n_fresh = sc.tasks.size();
-    sc.tasks.insert(sc.tasks.end(), sc.existing.begin(), sc.existing.end());
     // Carving also visits the existing leaves in the frustum that the band did not name.
     if (options_.carve) {
-        const float far = sc.pyramid.Tile(sc.pyramid.levels() - 1, 0, 0).hi + trunc;
+        const float far = pyramid.Tile(pyramid.levels() - 1, 0, 0).hi + trunc;
         const Planes frustum =
             Planes::Frustum(g, (-0.5f - g.cx) / g.fx, (g.width - 0.5f - g.cx) / g.fx,
                             (-0.5f - g.cy) / g.fy, (g.height - 0.5f - g.cy) / g.fy, 0.f, far);
         sc.extra.clear();
-        CollectFrustumLeaves(tsdf_tree, frustum, sc.band, &sc.extra);
+        CollectFrustumLeaves(tsdf_tree, frustum, band, &sc.extra);
         for (FloatLeaf* leaf : sc.extra) {
             LeafTask t;
             t.tsdf = leaf;
@@ -954,7 +1056,7 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
         ctx.color = color->image.data;
         ctx.color_step = color->image.step[0];
     }
-    ctx.pyramid = &sc.pyramid;
+    ctx.pyramid = &pyramid;
     ctx.dmin = dmin;
     ctx.dmax = dmax;
     ctx.trunc = trunc;
@@ -969,60 +1071,56 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
     const Kernel kernel = options_.weighting == Weighting::kConstant
                               ? PickKernel<Weighting::kConstant>(options_.carve, use_color)
                               : PickKernel<Weighting::kLinearBehind>(options_.carve, use_color);
-    // 5. (after the kernels) New leaves that no band voxel reached hold nothing: remove them
-    //    again, so that free space never stays allocated.
-    auto remove_empty_fresh = [&]() {
-        bool stole = false;
-        for (std::size_t i = 0; i < sc.tasks.size(); ++i) {
-            const LeafCount& n = sc.counts[i];
-            stats.voxels_updated += n.band + n.carved;
-            stats.voxels_carved += n.carved;
-            stats.voxels_visited += n.visited;
-            stats.leaves_updated += !n.culled;
-            const LeafTask& t = sc.tasks[i];
-            if (!t.fresh) continue;
-            if (n.band == 0) {
-                const Coord o = t.tsdf->origin();
-                // Through the root: Tree::stealNode clears every accessor of the tree per call.
-                delete tsdf_tree.root().stealNode<FloatLeaf>(o, tsdf_->background(), false);
-                delete weight_tree.root().stealNode<FloatLeaf>(o, 0.f, false);
-                if (color_tree) {
-                    delete color_tree->root().stealNode<ColorLeaf>(o, 0, false);
-                }
-                stole = true;
-            } else {
-                ++stats.leaves_allocated;
-            }
-        }
-        if (stole) {  // no accessor may keep a stolen leaf cached
-            tsdf_tree.clearAllAccessors();
-            weight_tree.clearAllAccessors();
-            if (color_tree) color_tree->clearAllAccessors();
-        }
-    };
-    sc.counts.assign(sc.tasks.size(), LeafCount{});
-    auto run = [&](std::size_t begin, std::size_t end) {
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(begin, end),
-                          [&](const tbb::blocked_range<std::size_t>& r) {
-                              for (std::size_t i = r.begin(); i < r.end(); ++i) {
-                                  if (i + 1 < r.end()) PrefetchLeaf(sc.tasks[i + 1]);
-                                  sc.counts[i] = kernel(ctx, sc.tasks[i]);
+    // 4a. Fresh leaves first, before any existing voxel changes (the memory cap below may
+    //     refuse them). Each is fused into a thread's scratch leaves (background values, no
+    //     voxel active) and copied out only if a band voxel reached it: the band test is
+    //     conservative, and most fresh leaves receive nothing (built-in scene: ~870 a frame,
+    //     ~120 kept), so allocating them in the tree and removing them again cost more than
+    //     fusing them. Only the kept ones are added to the grids, serially, in key order.
+    const std::size_t n_fresh = sc.fresh.size();
+    sc.fresh_counts.assign(n_fresh, LeafCount{});
+    sc.kept.clear();
+    sc.kept.resize(n_fresh);
+    const float tsdf_bg = tsdf_tree.background(), weight_bg = weight_tree.background();
+    const std::int32_t color_bg = color_tree ? color_tree->background() : 0;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_fresh),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                          FreshScratch& fs = sc.fresh_scratch.local();
+                          if (color_tree && !fs.color) fs.color = std::make_unique<ColorLeaf>();
+                          for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                              const Coord c = UnpackLeafOrigin(sc.fresh[i]);
+                              fs.tsdf.setOrigin(c);
+                              fs.tsdf.fill(tsdf_bg, false);
+                              fs.weight.setOrigin(c);
+                              fs.weight.fill(weight_bg, false);
+                              LeafTask t;
+                              t.fresh = true;
+                              t.tsdf = &fs.tsdf;
+                              t.weight = &fs.weight;
+                              if (color_tree) {
+                                  fs.color->setOrigin(c);
+                                  fs.color->fill(color_bg, false);
+                                  t.color = fs.color.get();
                               }
-                          });
-    };
-    run(0, sc.n_fresh);
+                              sc.fresh_counts[i] = kernel(ctx, t);
+                              if (sc.fresh_counts[i].band == 0)
+                                  continue;  // unchanged: nothing to keep
+                              KeptLeaves& k = sc.kept[i];
+                              k.tsdf = std::make_unique<FloatLeaf>(fs.tsdf);
+                              k.weight = std::make_unique<FloatLeaf>(fs.weight);
+                              if (color_tree) k.color = std::make_unique<ColorLeaf>(*fs.color);
+                          }
+                      });
 
-    // The memory cap, on the fresh leaves that did receive band voxels (those that did not are
-    // removed in step 5 anyway), before any existing voxel has changed.
+    // The memory cap, on the fresh leaves that received band voxels.
     std::size_t kept = 0;
-    for (std::size_t i = 0; i < sc.n_fresh; ++i) kept += sc.counts[i].band > 0;
+    for (const KeptLeaves& k : sc.kept) kept += k.tsdf != nullptr;
     const std::size_t max_leaves = MaxLeaves();
-    const std::size_t leaves_before = tsdf_tree.leafCount() - sc.n_fresh;
+    const std::size_t leaves_before = tsdf_tree.leafCount();
     if (kept > 0 && (leaves_before > max_leaves || kept > max_leaves - leaves_before)) {
-        for (std::size_t i = 0; i < sc.n_fresh; ++i) sc.counts[i].band = 0;  // all removed below
+        sc.kept.clear();  // none is added: the volume's topology stays the previous frame's
         stats.leaves_refused = kept;
         if (options_.on_limit == LimitPolicy::kError) {
-            remove_empty_fresh();  // back to the volume of the previous frame
             if (origin_set_now) origin_set_ = false;
             std::ostringstream os;
             os << "TsdfVolume::Integrate: frame " << frames_ << " needs " << kept
@@ -1034,11 +1132,33 @@ IntegrationStats TsdfVolume::Integrate(const DepthFrame& frame, const ColorFrame
             throw ResourceLimit(os.str());
         }
         // kFreeze: the frame's contribution to the new leaves is dropped with them.
-        for (std::size_t i = 0; i < sc.n_fresh; ++i) sc.counts[i] = LeafCount{};
+        sc.fresh_counts.assign(n_fresh, LeafCount{});
     }
-    run(sc.n_fresh, sc.tasks.size());
+    for (KeptLeaves& k : sc.kept) {
+        if (!k.tsdf) continue;
+        tsdf_acc.addLeaf(k.tsdf.release());
+        weight_acc.addLeaf(k.weight.release());
+        if (color_acc) color_acc->addLeaf(k.color.release());
+        ++stats.leaves_allocated;
+    }
 
-    remove_empty_fresh();
+    // 4b. The existing leaves (and carving's extra ones).
+    sc.counts.assign(sc.tasks.size(), LeafCount{});
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sc.tasks.size()),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                          for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                              if (i + 1 < r.end()) PrefetchLeaf(sc.tasks[i + 1]);
+                              sc.counts[i] = kernel(ctx, sc.tasks[i]);
+                          }
+                      });
+    for (const auto* counts : {&sc.fresh_counts, &sc.counts}) {
+        for (const LeafCount& n : *counts) {
+            stats.voxels_updated += n.band + n.carved;
+            stats.voxels_carved += n.carved;
+            stats.voxels_visited += n.visited;
+            stats.leaves_updated += !n.culled;
+        }
+    }
     ++frames_;
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return stats;

@@ -184,7 +184,7 @@ void TsdfVolume::Save(const std::string& path) const {
     tsdf->insertMeta("vantage_origin_m",
                      openvdb::Vec3DMetadata(openvdb::Vec3d(origin_m_.x(), origin_m_.y(),
                                                            origin_m_.z())));
-    tsdf->insertMeta("vantage_origin_set", openvdb::BoolMetadata(origin_set_));
+    tsdf->insertMeta("vantage_origin_set", openvdb::BoolMetadata(static_cast<bool>(origin_set_)));
     tsdf->insertMeta("vantage_frames", openvdb::Int64Metadata(static_cast<int64_t>(frames_)));
     openvdb::GridPtrVec grids{tsdf, weight_};
     if (color_) {

@@ -4,12 +4,13 @@
 /// voxel updates with optional space carving. The signed-distance grid is a level set whose
 /// background is +truncation, so OpenVDB's own tools apply to it.
 
+#include <openvdb/openvdb.h>
+
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
-
-#include <openvdb/openvdb.h>
 
 #include "datasets/types.h"
 #include "fusion/packed_color.h"
@@ -71,6 +72,27 @@ struct IntegrationStats {
     double seconds = 0;                 // wall time of the call
 };
 
+/// The part of fusing one depth frame that reads neither the volume's voxels nor its topology:
+/// the frame's depth bounds per image tile and the leaves its truncation band touches (about a
+/// fifth of Integrate's time on the built-in scene). A pipeline in which fusion and raycast take
+/// turns on one volume makes it for frame k + 1 while frame k is still being fused or raycast
+/// (TsdfVolume::Prepare), so that Integrate(k + 1) starts at the leaves. Integrate's result is
+/// the same with or without it. Move-only.
+class PreparedDepthFrame {
+   public:
+    PreparedDepthFrame();
+    ~PreparedDepthFrame();
+    PreparedDepthFrame(PreparedDepthFrame&&) noexcept;
+    PreparedDepthFrame& operator=(PreparedDepthFrame&&) noexcept;
+    /// False when there was nothing to compute ahead: the volume's origin was not fixed yet.
+    bool ready() const;
+
+   private:
+    friend class TsdfVolume;
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
 /// Size of the volume.
 struct VolumeStats {
     std::size_t leaves = 0;
@@ -104,6 +126,21 @@ class TsdfVolume {
     /// @throws vantage::InvalidArgument if the depth size differs from frame.K, K is invalid,
     ///         the pose is not rigid, or the colour image differs from its K.
     IntegrationStats Integrate(const DepthFrame& frame, const ColorFrame* color = nullptr);
+
+    /// Prepares frame for Integrate (see PreparedDepthFrame). Reads only the options and the
+    /// origin, so it may run while other threads read the volume (a raycast) or while
+    /// Integrate fuses another frame once the origin is fixed (by SetOrigin or an Integrate
+    /// that succeeded). Before that the result is not ready() and Integrate does the work.
+    /// @throws vantage::InvalidArgument as Integrate does for the depth frame.
+    PreparedDepthFrame Prepare(const DepthFrame& frame) const;
+
+    /// Integrate(frame, color) with frame's preparation, which is used when it was made by
+    /// Prepare(frame) for this frame (the same depth buffer, left unchanged since, intrinsics
+    /// and pose) at the volume's current origin, and ignored otherwise. The result, the
+    /// volume and the stats are Integrate(frame, color)'s either way, bit for bit.
+    IntegrationStats Integrate(const DepthFrame& frame,
+                               const ColorFrame* color,
+                               const PreparedDepthFrame& prepared);
 
     const FusionOptions& options() const { return options_; }
     /// World position of the volume frame's origin (voxel 0,0,0), m. Fixed by the first
@@ -142,9 +179,31 @@ class TsdfVolume {
   private:
     struct Scratch;  // per-frame buffers, kept across frames (no per-frame allocation)
 
+    /// Whether the origin is fixed. Prepare reads it on other threads while the first Integrate
+    /// sets it: set with release after origin_m_ is written, read with acquire before origin_m_
+    /// is. Copyable, so that the volume stays movable.
+    class OriginFlag {
+       public:
+        OriginFlag() = default;
+        OriginFlag(const OriginFlag& o) : set_(static_cast<bool>(o)) {}
+        OriginFlag& operator=(const OriginFlag& o) { return *this = static_cast<bool>(o); }
+        OriginFlag& operator=(bool set) {
+            set_.store(set, std::memory_order_release);
+            return *this;
+        }
+        explicit operator bool() const { return set_.load(std::memory_order_acquire); }
+
+       private:
+        std::atomic<bool> set_{false};
+    };
+
+    IntegrationStats IntegrateWith(const DepthFrame& frame,
+                                   const ColorFrame* color,
+                                   const PreparedDepthFrame* prepared);
+
     FusionOptions options_;
     Eigen::Vector3d origin_m_ = Eigen::Vector3d::Zero();
-    bool origin_set_ = false;
+    OriginFlag origin_set_;
     std::size_t frames_ = 0;
     openvdb::FloatGrid::Ptr tsdf_, weight_;
     ColorGrid::Ptr color_;

@@ -337,6 +337,113 @@ TEST(TsdfVolume, OneAndTwoThreadsAreIdentical) {
     for (std::size_t i = 0; i < ma.triangles.size(); ++i) ASSERT_EQ(ma.triangles[i], mb.triangles[i]);
 }
 
+void ExpectSameStats(const IntegrationStats& a, const IntegrationStats& b) {
+    EXPECT_EQ(a.valid_pixels, b.valid_pixels);
+    EXPECT_EQ(a.leaves_allocated, b.leaves_allocated);
+    EXPECT_EQ(a.leaves_updated, b.leaves_updated);
+    EXPECT_EQ(a.voxels_updated, b.voxels_updated);
+    EXPECT_EQ(a.voxels_carved, b.voxels_carved);
+    EXPECT_EQ(a.voxels_visited, b.voxels_visited);
+    EXPECT_EQ(a.leaves_refused, b.leaves_refused);
+}
+
+TEST(TsdfVolume, PreparedFramesFuseBitForBitAsUnpreparedOnes) {
+    AnalyticScene scene = WallScene(1.8);
+    scene.spheres.push_back({Eigen::Vector3d(0.05, 0, 1.3), 0.2});
+    const auto K = testing::SmallCamera(200, 150);
+    std::vector<DepthFrame> frames;
+    for (const Pose& p : Orbit(Eigen::Vector3d(0, 0, 1.4), 0.3, 6, 0.1)) {
+        frames.push_back(Frame(scene, K, p));
+    }
+    for (const bool carve : {false, true}) {
+        FusionOptions o = Options();
+        o.carve = carve;
+        TsdfVolume plain(o), prepared(o);
+        // As a pipeline runs it: frame k + 1 is prepared before frame k is fused.
+        PreparedDepthFrame next = prepared.Prepare(frames[0]);
+        EXPECT_FALSE(next.ready());  // no origin yet: the first Integrate fixes it
+        for (std::size_t k = 0; k < frames.size(); ++k) {
+            PreparedDepthFrame now = std::move(next);
+            if (k + 1 < frames.size()) {
+                next = prepared.Prepare(frames[k + 1]);
+                EXPECT_EQ(next.ready(), k > 0) << k;  // the origin is fixed by frame 0
+            }
+            const IntegrationStats a = plain.Integrate(frames[k]);
+            const IntegrationStats b = prepared.Integrate(frames[k], nullptr, now);
+            ExpectSameStats(a, b);
+        }
+        EXPECT_TRUE(Dump(plain) == Dump(prepared)) << "carve " << carve;
+        EXPECT_EQ(plain.Stats().leaves, prepared.Stats().leaves);
+    }
+}
+
+TEST(TsdfVolume, APreparationForAnotherFrameIsIgnored) {
+    const AnalyticScene scene = SphereScene();
+    const auto K = testing::SmallCamera();
+    const auto poses = Orbit(scene.spheres[0].centre, 1.0, 4);
+    const DepthFrame f0 = Frame(scene, K, poses[0]), f1 = Frame(scene, K, poses[1]);
+    TsdfVolume plain(Options()), other(Options());
+    plain.SetOrigin(Eigen::Vector3d::Zero());
+    other.SetOrigin(Eigen::Vector3d::Zero());
+    const PreparedDepthFrame p0 = other.Prepare(f0);
+    ASSERT_TRUE(p0.ready());
+    // Another frame's pose, another depth buffer with the same pixels, another volume's origin.
+    DepthFrame f1_copy = f1;
+    f1_copy.depth = f1.depth.clone();
+    const PreparedDepthFrame p1 = other.Prepare(f1);
+    TsdfVolume shifted(Options());
+    shifted.SetOrigin(Eigen::Vector3d(0.05, 0, 0));
+    const PreparedDepthFrame p1_shifted = shifted.Prepare(f1);
+    ExpectSameStats(plain.Integrate(f1), other.Integrate(f1, nullptr, p0));
+    EXPECT_TRUE(Dump(plain) == Dump(other));
+    ExpectSameStats(plain.Integrate(f1), other.Integrate(f1_copy, nullptr, p1));
+    EXPECT_TRUE(Dump(plain) == Dump(other));
+    ExpectSameStats(plain.Integrate(f1), other.Integrate(f1, nullptr, p1_shifted));
+    EXPECT_TRUE(Dump(plain) == Dump(other));
+    // An empty preparation (moved from) is ignored too.
+    PreparedDepthFrame moved = other.Prepare(f0);
+    PreparedDepthFrame taken = std::move(moved);
+    ExpectSameStats(plain.Integrate(f0), other.Integrate(f0, nullptr, moved));
+    EXPECT_TRUE(Dump(plain) == Dump(other));
+    EXPECT_TRUE(taken.ready());
+    // Prepare checks the frame as Integrate does.
+    DepthFrame bad = f0;
+    bad.K.width += 1;
+    EXPECT_THROW(other.Prepare(bad), InvalidArgument);
+}
+
+TEST(TsdfVolume, EveryAllocatedLeafHoldsObservedVoxelsAndEveryNodeALeaf) {
+    // The band's leaf test is conservative: most new leaves it names receive nothing. Those
+    // must never enter the grids, and no internal node may be left without a leaf.
+    AnalyticScene scene = WallScene(2.5);
+    scene.spheres.push_back({Eigen::Vector3d(-0.1, 0.05, 1.2), 0.25});
+    const auto K = testing::SmallCamera(200, 150);
+    FusionOptions o = Options();
+    o.integrate_color = true;
+    TsdfVolume v(o);
+    std::size_t allocated = 0;
+    for (const Pose& p : Orbit(Eigen::Vector3d(0, 0, 1.6), 0.4, 5, 0.1)) {
+        ColorFrame c;
+        c.K = K;
+        c.world_from_cam = p;
+        c.image = ColorImage(K.height, K.width, cv::Vec3b(10, 200, 30));
+        allocated += v.Integrate(Frame(scene, K, p), &c).leaves_allocated;
+    }
+    const auto& tree = v.tsdf().tree();
+    EXPECT_EQ(tree.leafCount(), allocated);
+    EXPECT_EQ(v.weight().tree().leafCount(), allocated);
+    EXPECT_EQ(v.color()->tree().leafCount(), allocated);
+    for (auto it = tree.cbeginLeaf(); it; ++it) {
+        EXPECT_FALSE(it->isEmpty()) << it->origin();
+        EXPECT_TRUE(v.weight().tree().probeConstLeaf(it->origin()) != nullptr);
+        EXPECT_TRUE(v.color()->tree().probeConstLeaf(it->origin()) != nullptr);
+    }
+    using Node1 = openvdb::FloatGrid::TreeType::RootNodeType::ChildNodeType::ChildNodeType;
+    std::vector<const Node1*> nodes;
+    tree.getNodes(nodes);
+    for (const Node1* n : nodes) EXPECT_FALSE(n->getChildMask().isOff());
+}
+
 TEST(TsdfVolume, CarvingRemovesAGhostWithoutAllocatingFreeSpace) {
     AnalyticScene with_ball = WallScene(2.0);
     with_ball.spheres.push_back({Eigen::Vector3d(0, 0, 1.4), 0.15});
