@@ -1,6 +1,7 @@
 // `vantage bench decode`: reading the datasets' PNG frames through vantage's decoder (its own
 // PNG path, OpenCV for the rest) against cv::imread on the same files, alternated in one run,
-// with the decoded pixels compared.
+// with the decoded pixels compared; and writing them again through vantage's PNG encoder
+// against cv::imencode (file sizes compared, vantage's files decoded back).
 
 #include <algorithm>
 #include <chrono>
@@ -18,6 +19,7 @@
 #include "apps/stats.h"
 #include "datasets/atomic_file.h"
 #include "datasets/internal/image_decode.h"
+#include "datasets/internal/png_encode.h"
 #include "datasets/synthetic.h"
 
 namespace vantage::apps {
@@ -77,8 +79,10 @@ nlohmann::json RunBenchDecode(const BenchDecodeArgs& a) {
         for (const auto& [folder, files] : folders) {
             if (files.empty()) continue;
             // One row per folder and kind of image (grey depth or colour).
-            std::map<std::string, std::vector<double>> opencv_ms, vantage_ms;
-            std::map<std::string, int> count, identical;
+            std::map<std::string, std::vector<double>> opencv_ms, vantage_ms, enc_opencv_ms,
+                enc_vantage_ms;
+            std::map<std::string, int> count, identical, round_trips;
+            std::map<std::string, double> opencv_bytes, vantage_bytes;
             for (const fs::path& f : files) {
                 const cv::Mat probe = cv::imread(f.string(), cv::IMREAD_UNCHANGED);
                 if (probe.empty()) continue;
@@ -103,16 +107,45 @@ nlohmann::json RunBenchDecode(const BenchDecodeArgs& a) {
                 ++count[kind];
                 identical[kind] += ref.type() == ours.type() && ref.size() == ours.size() &&
                                    cv::norm(ref, ours, cv::NORM_INF) == 0;
+                // Writing the decoded image again: cv::imencode's default PNG against
+                // vantage's encoder (what WriteImage uses), alternated.
+                std::vector<std::uint8_t> theirs, mine;
+                o.clear();
+                v.clear();
+                for (int r = 0; r < a.runs; ++r) {
+                    const auto t0 = Clock::now();
+                    cv::imencode(".png", ref, theirs);
+                    const auto t1 = Clock::now();
+                    internal::EncodePng(ref, &mine);
+                    const auto t2 = Clock::now();
+                    o.push_back(Ms(t0, t1));
+                    v.push_back(Ms(t1, t2));
+                }
+                enc_opencv_ms[kind].push_back(Median(o));
+                enc_vantage_ms[kind].push_back(Median(v));
+                opencv_bytes[kind] += static_cast<double>(theirs.size());
+                vantage_bytes[kind] += static_cast<double>(mine.size());
+                const cv::Mat back = cv::imdecode(mine, cv::IMREAD_UNCHANGED);
+                round_trips[kind] += back.type() == ref.type() && back.size() == ref.size() &&
+                                     cv::norm(back, ref, cv::NORM_INF) == 0;
             }
             for (const auto& [kind, n] : count) {
                 const double om = Median(opencv_ms[kind]), vm = Median(vantage_ms[kind]);
+                const double eo = Median(enc_opencv_ms[kind]), ev = Median(enc_vantage_ms[kind]);
                 rows.push_back({{"set", prefix.empty() ? folder : prefix},
                                 {"kind", kind},
                                 {"files", n},
                                 {"identical", identical[kind]},
                                 {"opencv_ms_median", om},
                                 {"vantage_ms_median", vm},
-                                {"speedup", vm > 0 ? om / vm : 0.0}});
+                                {"speedup", vm > 0 ? om / vm : 0.0},
+                                {"encode",
+                                 {{"opencv_ms_median", eo},
+                                  {"vantage_ms_median", ev},
+                                  {"speedup", ev > 0 ? eo / ev : 0.0},
+                                  {"opencv_bytes_mean", opencv_bytes[kind] / n},
+                                  {"vantage_bytes_mean", vantage_bytes[kind] / n},
+                                  {"round_trips", round_trips[kind]}}}});
             }
         }
     }
@@ -123,7 +156,10 @@ nlohmann::json RunBenchDecode(const BenchDecodeArgs& a) {
         {"note",
          "median over files of each file's median decode time; vantage = "
          "internal::DecodeImageFile (its PNG path, OpenCV for the rest), opencv = "
-         "cv::imread, with the readers' flags, alternated per run"},
+         "cv::imread, with the readers' flags, alternated per run; encode: the decoded image "
+         "written again by cv::imencode (default PNG settings) and internal::EncodePng (what "
+         "WriteImage uses for PNG), alternated, round_trips = vantage's files that decode to "
+         "the same pixels"},
         {"rows", rows}};
     WriteTextFileAtomic(a.json_out, out.dump(2) + "\n");
     return out;
@@ -132,15 +168,21 @@ nlohmann::json RunBenchDecode(const BenchDecodeArgs& a) {
 std::string FormatBenchDecode(const nlohmann::json& j) {
     std::ostringstream os;
     char line[256];
-    std::snprintf(line, sizeof line, "%-46s %-7s %5s %9s %10s %11s %8s\n", "set", "kind", "files",
-                  "identical", "opencv ms", "vantage ms", "speedup");
+    std::snprintf(line, sizeof line, "%-46s %-7s %5s %9s %10s %11s %8s | %12s %8s %9s %6s\n", "set",
+                  "kind", "files", "identical", "opencv ms", "vantage ms", "speedup",
+                  "encode ms cv", "vantage", "speedup", "bytes");
     os << line;
     for (const auto& r : j["rows"]) {
-        std::snprintf(line, sizeof line, "%-46s %-7s %5d %9d %10.2f %11.2f %7.2fx\n",
+        const auto& e = r["encode"];
+        const double ob = e["opencv_bytes_mean"].get<double>();
+        std::snprintf(line, sizeof line,
+                      "%-46s %-7s %5d %9d %10.2f %11.2f %7.2fx | %12.2f %8.2f %8.2fx %5.2fx\n",
                       r["set"].get<std::string>().c_str(), r["kind"].get<std::string>().c_str(),
                       r["files"].get<int>(), r["identical"].get<int>(),
                       r["opencv_ms_median"].get<double>(), r["vantage_ms_median"].get<double>(),
-                      r["speedup"].get<double>());
+                      r["speedup"].get<double>(), e["opencv_ms_median"].get<double>(),
+                      e["vantage_ms_median"].get<double>(), e["speedup"].get<double>(),
+                      ob > 0 ? e["vantage_bytes_mean"].get<double>() / ob : 0.0);
         os << line;
     }
     return os.str();

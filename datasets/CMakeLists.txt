@@ -22,6 +22,7 @@ vantage_add_library(NAME datasets
     internal/parse.cpp
     internal/image_decode.cpp
     internal/png_decode.cpp
+    internal/png_encode.cpp
     resample.cpp
     calibration_files.cpp
     synthetic.cpp

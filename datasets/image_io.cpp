@@ -1,15 +1,18 @@
 #include "datasets/image_io.h"
 
+#include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include "datasets/internal/image_decode.h"
+#include "datasets/internal/png_decode.h"
+#include "datasets/internal/png_encode.h"
 
 namespace vantage {
 namespace {
@@ -25,6 +28,20 @@ void WriteAtomic(const std::string& path, const cv::Mat& image, const std::vecto
             return false;
         }
     });
+}
+
+/// Writes bytes to path; false on any error.
+bool WriteBytes(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    if (!f) return false;
+    const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+    return std::fclose(f) == 0 && ok;
+}
+
+bool HasPngExtension(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return ext == ".png";
 }
 
 /// Decodes through internal::DecodeImageFile: header size limits, OpenCV errors as IoError.
@@ -106,7 +123,17 @@ ColorImage ReadColorImage(const std::string& path) {
     return ColorImage(raw);
 }
 
-void WriteImage(const std::string& path, const cv::Mat& image) { WriteAtomic(path, image, {}); }
+void WriteImage(const std::string& path, const cv::Mat& image) {
+    // Depth maps and colour views through vantage's PNG encoder (internal/png_encode.h); every
+    // other type and format through cv::imwrite.
+    thread_local std::vector<std::uint8_t> png;
+    if (HasPngExtension(path) && internal::EncodePng(image, &png)) {
+        WriteFileAtomicWith(path, [&](const std::string& tmp) { return WriteBytes(tmp, png); });
+        if (png.capacity() > internal::kKeptScratchBytes) std::vector<std::uint8_t>().swap(png);
+        return;
+    }
+    WriteAtomic(path, image, {});
+}
 
 void WriteDepthPng(const std::string& path, const DepthImage& depth_m, double units_per_m) {
     VANTAGE_CHECK_ARG(std::isfinite(units_per_m) && units_per_m > 0,

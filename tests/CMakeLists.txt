@@ -14,6 +14,7 @@ vantage_add_test(NAME datasets_test
     datasets/parser_hardening_test.cpp
     datasets/synthetic_test.cpp
     datasets/png_decode_test.cpp
+    datasets/png_encode_test.cpp
   LIBS vantage::datasets TBB::tbb opencv_imgcodecs PkgConfig::libdeflate)
 
 vantage_add_test(NAME datasets_realdata_test

@@ -295,6 +295,9 @@ TEST(Cli, BenchDecodeComparesWithOpenCvOnTheBuiltInScene) {
         EXPECT_EQ(row["files"].get<int>(), 2);
         EXPECT_EQ(row["identical"].get<int>(), 2) << row.dump();  // the same pixels as OpenCV
         EXPECT_GT(row["vantage_ms_median"].get<double>(), 0.0);
+        // Written again by vantage's encoder: files that decode to the same pixels.
+        EXPECT_EQ(row["encode"]["round_trips"].get<int>(), 2) << row.dump();
+        EXPECT_GT(row["encode"]["vantage_bytes_mean"].get<double>(), 0.0);
         kinds.insert(row["kind"].get<std::string>());
     }
     EXPECT_EQ(kinds, (std::set<std::string>{"grey16", "colour"}));
