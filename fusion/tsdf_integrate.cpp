@@ -1,18 +1,20 @@
 // TsdfVolume::Integrate: projective TSDF fusion of one depth frame.
 //
-// 1. A min/max pyramid of the usable depth (internal/depth_range.h).
+// 1. A min/max pyramid of the usable depth (internal/depth_range.h). Steps 1 and 2 read only
+//    the frame: TsdfVolume::Prepare does them ahead, for a pipeline.
 // 2. Band leaves: for each 8x8 pixel tile, every leaf that meets the frustum piece of the tile
 //    between (min depth - trunc) and (max depth + trunc). A tile whose depth spans more than a
 //    leaf (a depth edge) is split into 4x4 tiles and then into pixels, so that an edge does not
 //    sweep the whole range between foreground and background. This is a superset of the leaves
 //    holding a voxel that the band reaches; it is sorted, so deterministic.
-// 3. A serial topology union on the three grids (never from several threads).
+// 3. The band leaves that exist, found by parallel probes; the others are new.
 // 4. In parallel over leaves, each voxel written by exactly one task: cull the leaf by the
 //    frustum and by the depth bounds over its image footprint, then walk each voxel column along
 //    the volume axis nearest to the viewing direction over only the voxels whose camera depth can
 //    be in the band (or, when carving, in front of it), with incremental arithmetic on the
-//    leaf's own buffers.
-// 5. New leaves that no band voxel reached are deleted again: free space never stays allocated.
+//    leaf's own buffers. New leaves first, each into a thread's scratch leaves: only those a
+//    band voxel reached are copied out and added to the grids (serially, never from several
+//    threads), so free space is never allocated; then the existing leaves.
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
