@@ -132,26 +132,32 @@ class StagedFiles {
     std::vector<std::pair<std::string, std::string>> staged_;  // (temporary, final path)
 };
 
-/// Writes bytes (text or binary) to path atomically.
+/// Writes n bytes (text or binary) to path atomically.
 /// @throws vantage::IoError as WriteFileAtomicWith.
-inline void WriteFileAtomic(const std::string& path, const std::string& bytes) {
-    WriteFileAtomicWith(path, [&bytes](const std::string& tmp) {
+inline void WriteFileAtomic(const std::string& path, const void* data, std::size_t n) {
+    WriteFileAtomicWith(path, [data, n](const std::string& tmp) {
         const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
         if (fd < 0) return false;
-        const char* p = bytes.data();
-        std::size_t left = bytes.size();
+        const char* p = static_cast<const char*>(data);
+        std::size_t left = n;
         while (left > 0) {
-            const ssize_t n = ::write(fd, p, left);
-            if (n < 0 && errno == EINTR) continue;
-            if (n <= 0) {
+            const ssize_t w = ::write(fd, p, left);
+            if (w < 0 && errno == EINTR) continue;
+            if (w <= 0) {
                 ::close(fd);
                 return false;
             }
-            p += n;
-            left -= static_cast<std::size_t>(n);
+            p += w;
+            left -= static_cast<std::size_t>(w);
         }
         return ::close(fd) == 0;
     });
+}
+
+/// Writes bytes (text or binary) to path atomically.
+/// @throws vantage::IoError as WriteFileAtomicWith.
+inline void WriteFileAtomic(const std::string& path, const std::string& bytes) {
+    WriteFileAtomic(path, bytes.data(), bytes.size());
 }
 
 /// The text counterpart of WriteFileAtomic (same bytes; the name says what callers write).

@@ -2,7 +2,6 @@
 
 #include <cctype>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
@@ -28,14 +27,6 @@ void WriteAtomic(const std::string& path, const cv::Mat& image, const std::vecto
             return false;
         }
     });
-}
-
-/// Writes bytes to path; false on any error.
-bool WriteBytes(const std::string& path, const std::vector<std::uint8_t>& bytes) {
-    std::FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f) return false;
-    const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    return std::fclose(f) == 0 && ok;
 }
 
 bool HasPngExtension(const std::string& path) {
@@ -128,7 +119,7 @@ void WriteImage(const std::string& path, const cv::Mat& image) {
     // other type and format through cv::imwrite.
     thread_local std::vector<std::uint8_t> png;
     if (HasPngExtension(path) && internal::EncodePng(image, &png)) {
-        WriteFileAtomicWith(path, [&](const std::string& tmp) { return WriteBytes(tmp, png); });
+        WriteFileAtomic(path, png.data(), png.size());
         if (png.capacity() > internal::kKeptScratchBytes) std::vector<std::uint8_t>().swap(png);
         return;
     }

@@ -354,12 +354,11 @@ class BandLeafFinder {
     LeafSet* set_;
 };
 
-/// The three leaves of one leaf position (colour may be absent) and whether it is new.
+/// The three leaves of one leaf position (colour may be absent).
 struct LeafTask {
     FloatLeaf* tsdf = nullptr;
     FloatLeaf* weight = nullptr;
     ColorLeaf* color = nullptr;
-    bool fresh = false;
 };
 
 struct LeafCount {
@@ -1096,7 +1095,6 @@ IntegrationStats TsdfVolume::IntegrateWith(const DepthFrame& frame,
                               fs.weight.setOrigin(c);
                               fs.weight.fill(weight_bg, false);
                               LeafTask t;
-                              t.fresh = true;
                               t.tsdf = &fs.tsdf;
                               t.weight = &fs.weight;
                               if (color_tree) {

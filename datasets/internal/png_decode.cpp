@@ -221,11 +221,7 @@ bool DecodePng(const std::uint8_t* bytes, std::size_t size, int flags, cv::Mat* 
             for (std::size_t i = 0; i < width; ++i)
                 o16[i] = static_cast<std::uint16_t>((row[2 * i] << 8) | row[2 * i + 1]);
         } else if (channels == 3) {  // RGB to OpenCV's BGR
-            for (std::size_t i = 0; i < row_bytes; i += 3) {
-                o[i] = row[i + 2];
-                o[i + 1] = row[i + 1];
-                o[i + 2] = row[i];
-            }
+            SwapRedBlue(row, o, row_bytes);
         } else {
             std::memcpy(o, row, row_bytes);
         }

@@ -24,6 +24,16 @@ namespace vantage::internal {
 /// next frame (a frame of a few megapixels stays well below it).
 constexpr std::size_t kKeptScratchBytes = std::size_t{64} << 20;
 
+/// Copies `bytes` bytes of 3-byte pixels from in to out with the first and third byte of each
+/// swapped: PNG's RGB to OpenCV's BGR and back (the swap is its own inverse).
+inline void SwapRedBlue(const std::uint8_t* in, std::uint8_t* out, std::size_t bytes) {
+    for (std::size_t i = 0; i + 2 < bytes; i += 3) {
+        out[i] = in[i + 2];
+        out[i + 1] = in[i + 1];
+        out[i + 2] = in[i];
+    }
+}
+
 /// Decodes a whole PNG file held in memory, as cv::imdecode(bytes, flags) would, for:
 ///   - 8- or 16-bit greyscale with cv::IMREAD_UNCHANGED or cv::IMREAD_ANYDEPTH (with or
 ///     without cv::IMREAD_GRAYSCALE, which is 0): CV_8UC1 or CV_16UC1; 8-bit greyscale also

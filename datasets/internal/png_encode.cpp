@@ -77,17 +77,14 @@ bool EncodePng(const cv::Mat& image, std::vector<std::uint8_t>* out) {
     for (std::size_t y = 0; y < rows; ++y) {
         const std::uint8_t* src = image.ptr<std::uint8_t>(static_cast<int>(y));
         std::uint8_t* row = s.row.data();
-        if (type == CV_16UC1) {  // big-endian samples
-            for (std::size_t i = 0; i < n; i += 2) {
-                row[i] = src[i + 1];
-                row[i + 1] = src[i];
+        if (type == CV_16UC1) {  // the machine's order to big-endian samples
+            const auto* s16 = reinterpret_cast<const std::uint16_t*>(src);
+            for (std::size_t i = 0; i < n / 2; ++i) {
+                row[2 * i] = static_cast<std::uint8_t>(s16[i] >> 8);
+                row[2 * i + 1] = static_cast<std::uint8_t>(s16[i] & 0xff);
             }
-        } else if (type == CV_8UC3) {  // BGR -> RGB
-            for (std::size_t i = 0; i < n; i += 3) {
-                row[i] = src[i + 2];
-                row[i + 1] = src[i + 1];
-                row[i + 2] = src[i];
-            }
+        } else if (type == CV_8UC3) {  // OpenCV's BGR to RGB
+            SwapRedBlue(src, row, n);
         } else {
             std::memcpy(row, src, n);
         }
