@@ -49,6 +49,8 @@ struct BenchRaycastArgs {
     std::string open3d_peer;    // open3d_fusion_peer; "" = bench/ next to this binary
     bool open3d = true;         // run Open3D's VoxelBlockGrid::RayCast when the peer exists
     bool only_vantage = false;  // the coarse-to-fine raycaster alone (for profiling)
+    float flat_voxels = RaycastOptions{}.interpolate_flat_voxels;  // for the default variants
+    int coarse_spacing = RaycastOptions{}.coarse_spacing;          // for the coarse-to-fine ones
 };
 
 double MsSince(Clock::time_point t0) {
@@ -212,7 +214,7 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
 
     nlohmann::json engines = nlohmann::json::array();
     const auto accuracy = [&](const std::vector<DepthImage>& maps) -> nlohmann::json {
-        std::vector<double> med, complete;
+        std::vector<double> med, p90, over, complete;
         for (std::size_t k = 0; k < maps.size(); ++k) {
             complete.push_back(static_cast<double>(cv::countNonZero(maps[k])) / maps[k].total());
             const auto g = gt_of.find(seq.color[frames[k]].t);
@@ -220,11 +222,19 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
             DepthImage gt = seq.ReadGtDepth(g->second);
             if (K != seq.color_K) gt = crop.Apply(gt);
             const DepthErrorStats e = CompareDepth(maps[k], gt);
-            if (e.compared > 0) med.push_back(e.median_abs_m);
+            if (e.compared == 0) continue;
+            med.push_back(e.median_abs_m);
+            p90.push_back(e.p90_abs_m);
+            over.push_back(e.frac_over_2cm);
         }
+        // Medians over the poses of each pose's statistic.
+        const auto median_or_null = [](const std::vector<double>& x) {
+            return x.empty() ? nlohmann::json(nullptr) : nlohmann::json(Median(x));
+        };
         nlohmann::json j = {{"completeness", Median(complete)}};
-        j["median_abs_error_m"] =
-            med.empty() ? nlohmann::json(nullptr) : nlohmann::json(Median(med));
+        j["median_abs_error_m"] = median_or_null(med);
+        j["p90_abs_error_m"] = median_or_null(p90);
+        j["fraction_over_2cm"] = median_or_null(over);
         return j;
     };
     std::vector<DepthImage> reference;  // the raycaster's maps (2 threads, coarse-to-fine)
@@ -248,7 +258,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         RaycastOptions ro;
         ro.coarse_to_fine = var.coarse_to_fine;
         if (!var.leaf_index) ro.max_leaf_index_cells = 0;
-        if (!var.interpolate_flat) ro.interpolate_flat_voxels = 0.f;
+        ro.interpolate_flat_voxels = var.interpolate_flat ? a.flat_voxels : 0.f;
+        ro.coarse_spacing = a.coarse_spacing;
         std::vector<double> ms;
         std::vector<DepthImage> maps;
         double steps = 0, interpolated = 0;
@@ -356,6 +367,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         }
     }
     const VolumeStats vs = volume.Stats();
+    RaycastOptions ro_defaults;
+    ro_defaults.coarse_spacing = a.coarse_spacing;
     nlohmann::json j = {{"dataset", seq.root},
                         {"voxel_size_m", a.voxel_size_m},
                         {"frames_fused", fused},
@@ -363,6 +376,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
                         {"size", {K.width, K.height}},
                         {"poses", frames.size()},
                         {"repeats", a.repeats},
+                        {"interpolate_flat_voxels", a.flat_voxels},
+                        {"coarse_spacing", ro_defaults.CoarseSpacing(K)},
                         {"hardware_threads", std::thread::hardware_concurrency()},
                         {"engines", engines},
                         {"notes", notes}};
@@ -375,9 +390,9 @@ std::string FormatBenchRaycast(const nlohmann::json& j) {
     os << "raycast of " << j["dataset"].get<std::string>() << " (" << j["frames_fused"]
        << " frames at " << j["voxel_size_m"].get<double>() * 100 << " cm, " << j["volume"]["leaves"]
        << " leaves), " << j["size"][0] << "x" << j["size"][1] << ", " << j["poses"] << " poses\n";
-    os << std::left << std::setw(58) << "engine" << std::right << std::setw(8) << "threads"
+    os << std::left << std::setw(64) << "engine" << std::right << std::setw(8) << "threads"
        << std::setw(10) << "ms med" << std::setw(9) << "ms p90" << std::setw(10) << "complete"
-       << std::setw(10) << "err mm"
+       << std::setw(10) << "err mm" << std::setw(9) << "p90 mm" << std::setw(8) << ">2cm"
        << "\n";
     const double ref = j["engines"][1]["ms_median"].get<double>();  // vantage, 2 threads
     for (const auto& e : j["engines"]) {
@@ -385,15 +400,17 @@ std::string FormatBenchRaycast(const nlohmann::json& j) {
         th << e["threads"];
         std::string t = th.str();
         t.erase(std::remove(t.begin(), t.end(), '"'), t.end());
-        os << std::left << std::setw(58) << e["engine"].get<std::string>() << std::right
+        os << std::left << std::setw(64) << e["engine"].get<std::string>() << std::right
            << std::setw(8) << t << std::fixed << std::setprecision(1) << std::setw(10)
            << e["ms_median"].get<double>() << std::setw(9) << e["ms_p90"].get<double>()
            << std::setprecision(3) << std::setw(10) << e["completeness"].get<double>();
         if (e["median_abs_error_m"].is_null()) {
-            os << std::setw(10) << "-";
+            os << std::setw(10) << "-" << std::setw(9) << "-" << std::setw(8) << "-";
         } else {
             os << std::setprecision(2) << std::setw(10)
-               << 1e3 * e["median_abs_error_m"].get<double>();
+               << 1e3 * e["median_abs_error_m"].get<double>() << std::setw(9)
+               << 1e3 * e.value("p90_abs_error_m", 0.0) << std::setprecision(3) << std::setw(8)
+               << e.value("fraction_over_2cm", 0.0);
         }
         os << std::setprecision(1) << "   x" << e["ms_median"].get<double>() / ref << "\n";
     }
@@ -428,6 +445,16 @@ void RegisterBenchRaycast(CLI::App& bench, CommandSet& set) {
                     "open3d_fusion_peer executable (default: bench/open3d_fusion_peer next to "
                     "this binary, built with -DVANTAGE_WITH_OPEN3D=ON)");
     cmd->add_flag("!--no-open3d", args->open3d, "Skip Open3D's VoxelBlockGrid::RayCast");
+    cmd->add_option("--flat-voxels", args->flat_voxels,
+                    "RaycastOptions::interpolate_flat_voxels of the rows with flat interpolation "
+                    "(run time against error)")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--coarse-spacing", args->coarse_spacing,
+                    "RaycastOptions::coarse_spacing: pixels between the coarse pass's rays (4, "
+                    "8, 16; 0 = from the focal length)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({0, 4, 8, 16}));
     cmd->add_flag("--only-vantage", args->only_vantage,
                   "Only vantage's coarse-to-fine raycaster at 1 and 2 threads (for profiling)");
     set.Add(cmd, [args, format, size] {

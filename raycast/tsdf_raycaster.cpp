@@ -20,9 +20,8 @@ using openvdb::Coord;
 using FloatTree = openvdb::FloatGrid::TreeType;
 using FloatLeaf = FloatTree::LeafNodeType;
 using ColorTree = ColorGrid::TreeType;
-constexpr int kTile = 8;    // pixels per range-map tile edge
-constexpr int kCoarse = 4;  // coarse-pass pixel spacing (divides kTile)
-constexpr int kMid = 2;     // spacing of the grid bracketed from the coarse one (halves kCoarse)
+constexpr int kTile = 8;  // pixels per range-map tile edge
+constexpr int kMid = 2;   // spacing of the finest grid; the last pixels resolve from it
 // Coarse neighbours whose hits differ by at most this many voxels (times the depth in metres,
 // beyond 1 m) are taken to see one surface.
 constexpr float kCoarseSpreadVoxels = 3.f;
@@ -365,7 +364,10 @@ class RayMarcher {
 
    private:
     /// Trilinear interpolation of corners c (index bit 2 = x, bit 1 = y, bit 0 = z).
-    static float Lerp(const std::array<float, 8>& c, float fx, float fy, float fz) {
+    __attribute__((always_inline)) static float Lerp(const std::array<float, 8>& c,
+                                                     float fx,
+                                                     float fy,
+                                                     float fz) {
         const float c00 = c[0] + (c[1] - c[0]) * fz, c01 = c[2] + (c[3] - c[2]) * fz;
         const float c10 = c[4] + (c[5] - c[4]) * fz, c11 = c[6] + (c[7] - c[6]) * fz;
         const float c0 = c00 + (c01 - c00) * fy, c1 = c10 + (c11 - c10) * fy;
@@ -425,7 +427,7 @@ class RayMarcher {
     }
 
     /// Points cur_ at the leaf of voxel (x, y, z); false if it is not allocated.
-    bool Leaf(int x, int y, int z) {
+    __attribute__((always_inline)) bool Leaf(int x, int y, int z) {
         const Coord origin(x & ~7, y & ~7, z & ~7);
         if (origin != origin_ || first_) {
             first_ = false;
@@ -531,7 +533,17 @@ void CollectFrustumLeaves(const TsdfVolume& volume,
 
 }  // namespace
 
+int RaycastOptions::CoarseSpacing(const PinholeIntrinsics& K) const {
+    if (coarse_spacing > 0) return coarse_spacing;
+    int s = 4;
+    while (s < 16 && 2 * s <= K.fx / 64.f) s *= 2;
+    return s;
+}
+
 void RaycastOptions::Validate() const {
+    VANTAGE_CHECK_ARG(
+        coarse_spacing == 0 || coarse_spacing == 4 || coarse_spacing == 8 || coarse_spacing == 16,
+        "RaycastOptions::coarse_spacing = " << coarse_spacing << " (0, 4, 8 or 16)");
     VANTAGE_CHECK_ARG(std::isfinite(min_weight), "RaycastOptions::min_weight = " << min_weight);
     VANTAGE_CHECK_ARG(std::isfinite(near_m) && near_m > 0.f, "RaycastOptions::near_m = " << near_m);
     VANTAGE_CHECK_ARG(std::isfinite(far_m) && (far_m == 0.f || far_m > near_m),
@@ -930,47 +942,66 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         for (int i = 0; i < 4; ++i) c[i] = g[idx[i]];
     };
     const bool c2f = options.coarse_to_fine;
-    const int ncu = (K.width - 1) / kCoarse + 1, ncv = (K.height - 1) / kCoarse + 1;
+    // The grids, coarsest first: spacing S, S / 2, ..., kMid pixels (S = CoarseSpacing(K)).
+    const int coarse_spacing = c2f ? options.CoarseSpacing(K) : kMid;
+    std::size_t levels = 0;
+    for (int s = coarse_spacing; c2f && s >= kMid; s /= 2) ++levels;
+    grids_.resize(levels);  // kept between renders, as are their buffers
+    for (std::size_t l = 0; l < levels; ++l) {
+        Grid& g = grids_[l];
+        g.spacing = coarse_spacing >> l;
+        g.nu = (K.width - 1) / g.spacing + 1;
+        g.nv = (K.height - 1) / g.spacing + 1;
+        g.z.assign(static_cast<std::size_t>(g.nu) * g.nv, 0.f);
+    }
     const int nmu = (K.width - 1) / kMid + 1, nmv = (K.height - 1) / kMid + 1;
-    coarse_.assign(c2f ? static_cast<std::size_t>(ncu) * ncv : 0, 0.f);
-    mid_.assign(c2f ? static_cast<std::size_t>(nmu) * nmv : 0, 0.f);
-    flat_.assign(c2f ? mid_.size() : 0, 0);
+    static const std::vector<float> kNoGrid;
+    const std::vector<float>& mid = c2f ? grids_.back().z : kNoGrid;  // the 2-pixel grid
+    flat_.assign(c2f ? mid.size() : 0, 0);
     tbb::enumerable_thread_specific<std::size_t> interpolated(0);
     if (c2f) {
         // The coarse grid marches.
-        tbb::parallel_for(tbb::blocked_range<int>(0, ncv), [&](const tbb::blocked_range<int>& r) {
-            Task t(volume, min_w, index_ptr, nullptr);
-            for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
-                for (int cu = 0; cu < ncu; ++cu) {
-                    float z_lo, z_hi;
-                    const int u = cu * kCoarse, v = cvv * kCoarse;
-                    if (tile_range(u, v, &z_lo, &z_hi))
-                        coarse_[static_cast<std::size_t>(cvv) * ncu + cu] =
-                            cast(t, u, v, z_lo, z_hi);
-                }
-            }
-            steps.local() += t.steps;
-        });
-        // The 2-pixel grid resolves from the coarse one.
-        tbb::parallel_for(tbb::blocked_range<int>(0, nmv), [&](const tbb::blocked_range<int>& r) {
-            Task t(volume, min_w, index_ptr, nullptr);
-            for (int j = r.begin(); j != r.end(); ++j) {
-                for (int i = 0; i < nmu; ++i) {
-                    const int u = i * kMid, v = j * kMid;
-                    float& out_z = mid_[static_cast<std::size_t>(j) * nmu + i];
-                    if (u % kCoarse == 0 && v % kCoarse == 0) {
-                        out_z = coarse_[static_cast<std::size_t>(v / kCoarse) * ncu + u / kCoarse];
-                        continue;
+        Grid& coarse = grids_.front();
+        tbb::parallel_for(tbb::blocked_range<int>(0, coarse.nv),
+                          [&](const tbb::blocked_range<int>& r) {
+                              Task t(volume, min_w, index_ptr, nullptr);
+                              for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
+                                  for (int cu = 0; cu < coarse.nu; ++cu) {
+                                      float z_lo, z_hi;
+                                      const int u = cu * coarse.spacing, v = cvv * coarse.spacing;
+                                      if (tile_range(u, v, &z_lo, &z_hi))
+                                          coarse.z[static_cast<std::size_t>(cvv) * coarse.nu + cu] =
+                                              cast(t, u, v, z_lo, z_hi);
+                                  }
+                              }
+                              steps.local() += t.steps;
+                          });
+        // Each finer grid, down to the 2-pixel one, resolves from the one before it.
+        for (std::size_t level = 1; level < grids_.size(); ++level) {
+            const Grid& up = grids_[level - 1];
+            Grid& g = grids_[level];
+            tbb::parallel_for(
+                tbb::blocked_range<int>(0, g.nv), [&](const tbb::blocked_range<int>& r) {
+                    Task t(volume, min_w, index_ptr, nullptr);
+                    for (int j = r.begin(); j != r.end(); ++j) {
+                        for (int i = 0; i < g.nu; ++i) {
+                            const int u = i * g.spacing, v = j * g.spacing;
+                            float& out_z = g.z[static_cast<std::size_t>(j) * g.nu + i];
+                            if (u % up.spacing == 0 && v % up.spacing == 0) {
+                                out_z = up.z[static_cast<std::size_t>(v / up.spacing) * up.nu +
+                                             u / up.spacing];
+                                continue;
+                            }
+                            float z_lo, z_hi, c[4], au, av;
+                            std::size_t idx[4];
+                            if (!tile_range(u, v, &z_lo, &z_hi)) continue;
+                            cell(up.z, up.spacing, up.nu, up.nv, u, v, c, &au, &av, idx);
+                            out_z = resolve(t, u, v, c, au, av, z_lo, z_hi);
+                        }
                     }
-                    float z_lo, z_hi, c[4], au, av;
-                    std::size_t idx[4];
-                    if (!tile_range(u, v, &z_lo, &z_hi)) continue;
-                    cell(coarse_, kCoarse, ncu, ncv, u, v, c, &au, &av, idx);
-                    out_z = resolve(t, u, v, c, au, av, z_lo, z_hi);
-                }
-            }
-            steps.local() += t.steps;
-        });
+                    steps.local() += t.steps;
+                });
+        }
         // Flat points of the 2-pixel grid: hits whose 4 neighbours hit and whose depth is within
         // flat_tol of the 1/z interpolation of either pair of opposite neighbours (1/z is affine
         // in the pixel over a plane). Between flat points the surface is smooth at the grid's
@@ -983,8 +1014,8 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                     for (int j = r.begin(); j != r.end(); ++j) {
                         for (int i = 1; i + 1 < nmu; ++i) {
                             const std::size_t k = static_cast<std::size_t>(j) * nmu + i;
-                            const float z = mid_[k], l = mid_[k - 1], rt = mid_[k + 1],
-                                        up = mid_[k - nmu], dn = mid_[k + nmu];
+                            const float z = mid[k], l = mid[k - 1], rt = mid[k + 1],
+                                        up = mid[k - nmu], dn = mid[k + nmu];
                             if (!(z > 0.f && l > 0.f && rt > 0.f && up > 0.f && dn > 0.f)) continue;
                             // Depth off the neighbours' interpolation, to first order in 1/z.
                             const float s = 0.5f * z * z;
@@ -1009,11 +1040,11 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 if (!c2f) {
                     hit_z = cast(t, u, v, z_lo, z_hi);
                 } else if (u % kMid == 0 && v % kMid == 0) {
-                    hit_z = mid_[static_cast<std::size_t>(v / kMid) * nmu + u / kMid];
+                    hit_z = mid[static_cast<std::size_t>(v / kMid) * nmu + u / kMid];
                 } else {
                     float c[4], au, av;
                     std::size_t idx[4];
-                    cell(mid_, kMid, nmu, nmv, u, v, c, &au, &av, idx);
+                    cell(mid, kMid, nmu, nmv, u, v, c, &au, &av, idx);
                     const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
                     bool flat = true;
                     float inv = 0, wsum = 0;

@@ -25,16 +25,24 @@ struct RaycastOptions {
     float far_m = 0.f;     // rays end at this z-depth, m; 0 = no limit but the map's extent
     bool normals = false;  // also compute unit normals (camera frame, facing the camera)
     bool color = false;    // also sample the colour grid (the volume must have one)
-    /// Cast every 4th pixel of every 4th row first, then every 2nd pixel of every 2nd row from
-    /// that grid, then the rest from the 2-pixel grid. Such a pixel starts from the nearest
+    /// Cast every coarse_spacing-th pixel of every coarse_spacing-th row first (4 at 320x180),
+    /// then each grid of half the spacing, down to every 2nd pixel of every 2nd row, from the
+    /// grid before it, then the rest from the 2-pixel grid. Such a pixel starts from the nearest
     /// surface the 4 grid points around it hit: it interpolates their 1/z (exact over a plane),
     /// brackets that depth within half a voxel with two trilinear samples and takes the secant,
     /// marching only when the bracket fails (edges, curvature): over the nearest surface's depths,
     /// then, past a depth edge, after a bracket of the farther surface the points saw fails, over
-    /// the rest. About 4x fewer samples. Can miss a surface smaller than the 4-pixel
-    /// coarse spacing in front of what the coarse rays see, or where all 4 of them miss. false =
-    /// every ray marches from its tile's depth bound.
+    /// the rest. About 4x fewer samples. Can miss a surface smaller than the coarse spacing in
+    /// front of what the coarse rays see, or where all 4 of them miss. false = every ray marches
+    /// from its tile's depth bound.
     bool coarse_to_fine = true;
+    /// Pixels between the coarse pass's rays: 4, 8 or 16 (then every grid of half the spacing
+    /// down to 2 pixels resolves from the one before it, as above). 0 = from the focal length:
+    /// the largest that is at most fx / 64 pixels (at least 4), so that rays are about 1/64 rad
+    /// apart at any resolution and what the coarse pass can miss has the same angular size:
+    /// 4 pixels at fx 262 (320x180 crops of a 640x480 Kinect), 8 at fx 525 (640x480). A larger
+    /// spacing than that is faster and loses more small surfaces.
+    int coarse_spacing = 0;
     /// With coarse_to_fine, every 2nd pixel of every 2nd row is then bracketed (or marched) from
     /// the coarse grid, and a remaining pixel whose surrounding points of that 2-pixel grid are
     /// all flat takes the interpolation of their 1/z instead of a bracket of its own. A point is
@@ -47,6 +55,9 @@ struct RaycastOptions {
     /// cells, one array read per cell) when it has at most this many cells; a larger frustum
     /// box (a huge map without far_m) probes the tree per leaf instead. 4 bytes per cell.
     std::size_t max_leaf_index_cells = std::size_t{1} << 22;
+
+    /// The coarse pass's spacing for intrinsics K (coarse_spacing, or its default).
+    int CoarseSpacing(const PinholeIntrinsics& K) const;
 
     /// @throws vantage::InvalidArgument naming the field and its value.
     void Validate() const;
@@ -100,8 +111,11 @@ class TsdfRaycaster {
     std::vector<std::vector<FrustumLeaf>> node_leaves_;  // leaves per entry of nodes_
     std::vector<std::int32_t> leaf_cells_;     // dense index into leaves_ (-1 = no leaf)
     std::vector<float> tile_near_, tile_far_;  // per-tile depth bounds of the frustum's leaves
-    std::vector<float> coarse_;                // hits of the coarse pass, m (0 = miss)
-    std::vector<float> mid_;                   // hits of the 2-pixel grid, m (0 = miss)
+    struct Grid {
+        int spacing = 0, nu = 0, nv = 0;  // pixels between points; columns, rows
+        std::vector<float> z;             // hits, m (0 = miss), row-major
+    };
+    std::vector<Grid> grids_;                  // coarse_to_fine's grids, coarsest first
     std::vector<std::uint8_t> flat_;           // 2-pixel grid points that are flat
 };
 

@@ -306,5 +306,44 @@ TEST(Cli, BenchDecodeComparesWithOpenCvOnTheBuiltInScene) {
               0);
 }
 
+// bench raycast on a small exact scene: every engine row scores against the ground truth, the
+// raycaster's 1- and 2-thread rows agree, the trade-off flag reaches its rows, bad counts exit 2.
+TEST(Cli, BenchRaycastScoresEveryEngineAgainstTheGroundTruth) {
+    testing::TempDir dir;
+    ASSERT_EQ(
+        Vantage("synth --out " + dir.file("scene") + " --frames 9 --size 96x72 --no-noise").code,
+        0);
+    const std::string args = dir.file("scene") + " --voxel-size 0.04 --poses 2 --repeats 1 " +
+                             "--peer-poses 1 --no-open3d --overwrite --flat-voxels 0.5 --out ";
+    const CliRun r = Vantage("bench raycast " + args + dir.file("bench"));
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("p90 mm"), std::string::npos) << r.out;
+    std::ifstream in(dir.file("bench/raycast.json"));
+    const nlohmann::json j = nlohmann::json::parse(in);
+    EXPECT_DOUBLE_EQ(j["interpolate_flat_voxels"].get<double>(), 0.5);
+    EXPECT_EQ(j["poses"].get<int>(), 2);
+    std::set<std::string> engines;
+    const nlohmann::json* one = nullptr;
+    const nlohmann::json* two = nullptr;
+    for (const auto& e : j["engines"]) {
+        const std::string name = e["engine"].get<std::string>();
+        engines.insert(name.substr(0, name.find(" (")));
+        EXPECT_GT(e["completeness"].get<double>(), 0.5) << e.dump();
+        // Exact depth fused at 4 cm: every engine lands well within a voxel of the surface.
+        EXPECT_LT(e["median_abs_error_m"].get<double>(), 0.01) << e.dump();
+        EXPECT_GE(e["p90_abs_error_m"].get<double>(), e["median_abs_error_m"].get<double>());
+        EXPECT_GE(e["fraction_over_2cm"].get<double>(), 0.0);
+        EXPECT_LE(e["fraction_over_2cm"].get<double>(), 1.0);
+        if (name == "vantage raycast") (e["threads"] == 1 ? one : two) = &e;
+    }
+    EXPECT_TRUE(engines.count("vantage raycast"));
+    EXPECT_TRUE(engines.count("OpenVDB LevelSetRayIntersector"));
+    ASSERT_TRUE(one != nullptr && two != nullptr);
+    for (const char* k : {"completeness", "median_abs_error_m", "p90_abs_error_m"})
+        EXPECT_EQ((*one)[k], (*two)[k]) << k;  // deterministic in the thread count
+    EXPECT_EQ(Vantage("bench raycast " + args + dir.file("b2") + " --repeats 0").code, 2);
+    EXPECT_EQ(Vantage("bench raycast " + args + dir.file("b3") + " --flat-voxels -1").code, 2);
+}
+
 }  // namespace
 }  // namespace vantage::apps

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 #include <vector>
 
 #include "tests/support/analytic_scenes.h"
@@ -209,32 +210,31 @@ TEST(TsdfRaycaster, OneAndTwoThreadsAreIdentical) {
     const auto K = testing::SmallCamera(200, 150);
     const TsdfVolume volume = Fuse(SphereOnWall(), K, /*color=*/true);
     const Pose pose = LookAt(Eigen::Vector3d(0.1, 0.0, 0.0), Eigen::Vector3d(0, 0, 1.5));
-    RaycastOptions o;
-    o.normals = true;
-    o.color = true;
-    auto run = [&](int threads) {
-        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-        return Raycast(volume, K, pose, o);
-    };
-    const RaycastImage a = run(1), b = run(2);
-    EXPECT_EQ(cv::norm(a.depth, b.depth, cv::NORM_INF), 0.0);
-    EXPECT_EQ(cv::norm(a.normal_in_cam, b.normal_in_cam, cv::NORM_INF), 0.0);
-    EXPECT_EQ(cv::norm(a.color, b.color, cv::NORM_INF), 0.0);
+    for (const int spacing : {4, 8, 16}) {  // every depth of the grid pyramid
+        SCOPED_TRACE(spacing);
+        RaycastOptions o;
+        o.normals = true;
+        o.color = true;
+        o.coarse_spacing = spacing;
+        auto run = [&](int threads) {
+            tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+            return Raycast(volume, K, pose, o);
+        };
+        const RaycastImage a = run(1), b = run(2);
+        EXPECT_GT(a.hits, K.width * K.height / 2);
+        EXPECT_EQ(cv::norm(a.depth, b.depth, cv::NORM_INF), 0.0);
+        EXPECT_EQ(cv::norm(a.normal_in_cam, b.normal_in_cam, cv::NORM_INF), 0.0);
+        EXPECT_EQ(cv::norm(a.color, b.color, cv::NORM_INF), 0.0);
+    }
 }
 
-TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
-    // Three spheres in front of the wall give silhouettes (mixed coarse neighbours), curvature
-    // (predictions off by more than the bracket) and planes; small spheres (12 px and more) are
-    // larger than the coarse spacing, so both paths must find them.
-    AnalyticScene scene = SphereOnWall();
-    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
-    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
-    const auto K = testing::SmallCamera(320, 240);
-    const TsdfVolume volume = Fuse(scene, K);
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
-    RaycastOptions full;
-    full.coarse_to_fine = false;
-    const RaycastImage a = Raycast(volume, K, pose), b = Raycast(volume, K, pose, full);
+/// Shared checks of CoarseToFineAgreesWithTheFullMarch: a (coarse to fine) against b (every ray
+/// marched) and the truth, for that test's scene.
+void ExpectCoarseToFineAgreesWithTheFullMarch(const AnalyticScene& scene,
+                                              const PinholeIntrinsics& K,
+                                              const Pose& pose,
+                                              const RaycastImage& a,
+                                              const RaycastImage& b) {
     // Where both hit they agree closely.
     const Errors ab = Compare(a.depth, b.depth);
     EXPECT_GT(ab.both, 0.9 * K.width * K.height);
@@ -245,14 +245,49 @@ TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
     const DepthImage truth = scene.Render(K, pose);
     ExpectNoWorseAgainstTheTruth(a.depth, b.depth, truth, 0.05 * kVoxel);
     EXPECT_LT(a.march_steps, b.march_steps / 2);  // the point of the coarse pass
-    // Both find the small spheres: their centres' pixels hit at the sphere's depth.
+    // Both find the small spheres: over the inner half of each one's image disc, where the truth
+    // is that sphere and no silhouette is near, nearly every pixel hits it.
     for (std::size_t i = 1; i < scene.spheres.size(); ++i) {
         const Eigen::Vector3d c = pose.inverse() * scene.spheres[i].centre;
-        const int u = static_cast<int>(std::lround(K.fx * c.x() / c.z() + K.cx));
-        const int v = static_cast<int>(std::lround(K.fy * c.y() / c.z() + K.cy));
-        ASSERT_TRUE(u >= 0 && v >= 0 && u < K.width && v < K.height) << "sphere " << i;
-        EXPECT_NEAR(a.depth(v, u), c.z() - scene.spheres[i].radius, 2 * kVoxel) << "sphere " << i;
-        EXPECT_NEAR(b.depth(v, u), c.z() - scene.spheres[i].radius, 2 * kVoxel) << "sphere " << i;
+        const double r = scene.spheres[i].radius;
+        const double uc = K.fx * c.x() / c.z() + K.cx, vc = K.fy * c.y() / c.z() + K.cy;
+        const double r_px = 0.5 * K.fx * r / c.z();
+        std::size_t disc = 0, a_ok = 0, b_ok = 0;
+        for (int v = 0; v < K.height; ++v) {
+            for (int u = 0; u < K.width; ++u) {
+                if (std::hypot(u - uc, v - vc) > r_px || NearSilhouette(truth, v, u)) continue;
+                if (!(std::abs(truth(v, u) - (c.z() - r)) < r)) continue;  // another surface
+                ++disc;
+                a_ok += std::abs(a.depth(v, u) - truth(v, u)) <= 2 * kVoxel;
+                b_ok += std::abs(b.depth(v, u) - truth(v, u)) <= 2 * kVoxel;
+            }
+        }
+        EXPECT_GE(disc, 5u) << "sphere " << i;
+        EXPECT_GE(a_ok, 0.95 * disc) << "sphere " << i << ", " << disc << " pixels";
+        EXPECT_GE(b_ok, 0.95 * disc) << "sphere " << i << ", " << disc << " pixels";
+    }
+}
+
+TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
+    // Three spheres in front of the wall give silhouettes (mixed coarse neighbours), curvature
+    // (predictions off by more than the bracket) and planes; small spheres (12 px and more at
+    // 320x240) are larger than the coarse spacing, so both paths must find them. One volume,
+    // fused at 320x240, is rendered at 320x240, where the default coarse spacing is 4 pixels,
+    // and at 640x480 (the same field of view), where it is 8: a grid pyramid one level deeper
+    // at the same angle between coarse rays.
+    AnalyticScene scene = SphereOnWall();
+    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
+    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const TsdfVolume volume = Fuse(scene, testing::SmallCamera(320, 240));
+    for (const auto& [w, h, spacing] : {std::tuple{320, 240, 4}, std::tuple{640, 480, 8}}) {
+        SCOPED_TRACE(w);
+        const auto K = testing::SmallCamera(w, h);
+        ASSERT_EQ(RaycastOptions{}.CoarseSpacing(K), spacing);
+        RaycastOptions full;
+        full.coarse_to_fine = false;
+        const RaycastImage a = Raycast(volume, K, pose), b = Raycast(volume, K, pose, full);
+        ExpectCoarseToFineAgreesWithTheFullMarch(scene, K, pose, a, b);
     }
 }
 
@@ -425,6 +460,26 @@ TEST(TsdfRaycaster, AgreesWithOpenVdbsIntersectorOnTheGrid) {
     EXPECT_LE(e[e.size() / 2], 0.25 * kVoxel);
 }
 
+TEST(TsdfRaycaster, CoarseSpacingFollowsTheFocalLength) {
+    // About 1/64 rad between coarse rays: a power of two from 4 to 16 pixels, at most fx / 64.
+    const RaycastOptions o;
+    const auto spacing = [&](float fx) {
+        PinholeIntrinsics K = testing::SmallCamera(640, 480);
+        K.fx = K.fy = fx;
+        return o.CoarseSpacing(K);
+    };
+    EXPECT_EQ(spacing(100.f), 4);
+    EXPECT_EQ(spacing(262.5f), 4);   // 320x180 of a 640x480 Kinect
+    EXPECT_EQ(spacing(511.f), 4);    // just under 8 * 64
+    EXPECT_EQ(spacing(525.f), 8);    // 640x480 Kinect
+    EXPECT_EQ(spacing(585.f), 8);    // 7-Scenes
+    EXPECT_EQ(spacing(1050.f), 16);  // 1280x960
+    EXPECT_EQ(spacing(5000.f), 16);
+    RaycastOptions fixed;
+    fixed.coarse_spacing = 8;
+    EXPECT_EQ(fixed.CoarseSpacing(testing::SmallCamera(40, 30)), 8);
+}
+
 TEST(TsdfRaycaster, BadInputIsRejected) {
     const auto K = testing::SmallCamera(40, 30);
     const TsdfVolume volume(Options());
@@ -437,6 +492,11 @@ TEST(TsdfRaycaster, BadInputIsRejected) {
     o = {};
     o.interpolate_flat_voxels = -0.1f;
     EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
+    for (const int spacing : {-4, 2, 3, 6, 32}) {
+        o = {};
+        o.coarse_spacing = spacing;
+        EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument) << spacing;
+    }
     o = {};
     o.color = true;  // the volume has no colour grid
     EXPECT_THROW(Raycast(volume, K, Pose::Identity(), o), InvalidArgument);
