@@ -672,10 +672,14 @@ json RunDemo(const DemoArgs& args) {
         if (frames_limit > 0) d.max_frames = frames_limit - 2;
         const json vj = RunDibr(d);
         const json q = vj.value("quality", json::object());
+        // The whole loop per frame under this protocol (its depth map, restoration, warp,
+        // disocclusion, reading and writing): the thesis's frames per second (5.1).
+        const json fps = vj.value("frames_per_second", json::object());
         headline["held_out_views"][ToString(p)] = {
             {"psnr_overlap_db", q.value("psnr_overlap_db_median", json())},
             {"ssim_overlap", q.value("ssim_overlap_median", json())},
-            {"mae_overlap", q.value("mae_overlap_median", json())}};
+            {"mae_overlap", q.value("mae_overlap_median", json())},
+            {"frames_per_second", fps.value("wall", json())}};
     }
     progress.End(&stages);
 
@@ -772,9 +776,14 @@ std::string FormatDemo(const json& j) {
         for (const char* p : {"single", "integrated", "carved"}) {
             if (!h["held_out_views"].contains(p)) continue;
             const json& v = h["held_out_views"][p];
-            os << "frame i rendered into frame i-2 (" << p << " depth): PSNR " << db(v["psnr_overlap_db"])
-               << ", MAE " << (v["mae_overlap"].is_number() ? v["mae_overlap"].get<double>() : NAN)
-               << " in the overlap\n";
+            os << "frame i rendered into frame i-2 (" << p << " depth): PSNR "
+               << db(v["psnr_overlap_db"]) << ", MAE "
+               << (v["mae_overlap"].is_number() ? v["mae_overlap"].get<double>() : NAN)
+               << " in the overlap";
+            if (v.value("frames_per_second", json()).is_number())
+                os << ", " << v["frames_per_second"].get<double>()
+                   << " frames/s (depth protocol and view, the whole loop)";
+            os << "\n";
         }
     }
     if (h.contains("stage_ms")) {

@@ -477,20 +477,34 @@ json RunReport(const ReportArgs& a) {
             const auto j = ReadJson(run / (std::string("heldout_") + p) / "summary.json");
             if (!j || !j->contains("quality")) continue;
             const json& q = (*j)["quality"];
-            rows += "<tr><td>" + std::string(p) + "</td><td>" + Num((*j)["frames"], 6) + "</td><td>" +
-                    Num(q["psnr_overlap_db_median"], 4) + "</td><td>" + Num(q.value("ssim_overlap_median", json())) +
-                    "</td><td>" + Num(q.value("mae_overlap_median", json())) + "</td><td>" +
-                    Num(q["psnr_all_db_median"], 4) + "</td></tr>";
+            rows += "<tr><td>" + std::string(p) + "</td><td>" + Num((*j)["frames"], 6) +
+                    "</td><td>" + Num(q["psnr_overlap_db_median"], 4) + "</td><td>" +
+                    Num(q.value("ssim_overlap_median", json())) + "</td><td>" +
+                    Num(q.value("mae_overlap_median", json())) + "</td><td>" +
+                    Num(q["psnr_all_db_median"], 4) + "</td><td>" +
+                    Num((*j).value("frames_per_second", json::object()).value("wall", json()), 3) +
+                    "</td></tr>";
             if (q["psnr_overlap_db_median"].is_number()) bars.emplace_back(p, q["psnr_overlap_db_median"].get<double>());
         }
         if (!rows.empty()) {
-            body << "<h2>Held-out views: frame i rendered into frame i-2</h2><p>Thesis 5.2 (Figures 5.5, "
-                    "5.6): the colour of each output frame, with its depth under each protocol, restored, "
-                    "warped and filled into the camera of the output frame two earlier, against that real "
-                    "frame. Medians over frames; overlap = pixels the warp covered. The difference images "
-                    "are <code>heldout_*/stages/*_h_difference.png</code>.</p><table><tr><th>depth</th>"
-                    "<th>frames</th><th>PSNR overlap dB</th><th>SSIM overlap</th><th>MAE overlap</th>"
-                    "<th>PSNR all dB</th></tr>" << rows << "</table>";
+            body << "<h2>Held-out views: frame i rendered into frame i-2</h2><p>Thesis 5.2 "
+                    "(Figures 5.5, "
+                    "5.6): the colour of each output frame, with its depth under each protocol, "
+                    "restored, "
+                    "warped and filled into the camera of the output frame two earlier, against "
+                    "that real "
+                    "frame. Medians over frames; overlap = pixels the warp covered. The difference "
+                    "images "
+                    "are <code>heldout_*/stages/*_h_difference.png</code>. frames/s is the whole "
+                    "loop "
+                    "per frame under the protocol (its depth map: fusion and raycast for "
+                    "integrated and "
+                    "carved; restoration, warp, disocclusion, reading and writing): the thesis's "
+                    "2.8, "
+                    "2.3 and 2.2 frames/s for single, integrated and carved (5.1).</p><table><tr>"
+                    "<th>depth</th><th>frames</th><th>PSNR overlap dB</th><th>SSIM overlap</th>"
+                    "<th>MAE overlap</th><th>PSNR all dB</th><th>frames/s</th></tr>"
+                 << rows << "</table>";
             ++tables;
             body << BarChart("Held-out PSNR in the overlap", bars, "dB");
             ++plots;

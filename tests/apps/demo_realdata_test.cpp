@@ -106,6 +106,11 @@ TEST(DemoRealData, Sun3dStudyroomRunsWithoutGroundTruthStages) {
             << p;
         EXPECT_GT(psnr.get<double>(), 15.0) << p;
         EXPECT_LT(psnr.get<double>(), 60.0) << p;
+        // The whole loop's rate under the protocol is the view summary's own.
+        EXPECT_DOUBLE_EQ(j["headline"]["held_out_views"][p]["frames_per_second"].get<double>(),
+                         s["frames_per_second"]["wall"].get<double>())
+            << p;
+        EXPECT_GT(s["frames_per_second"]["wall"].get<double>(), 0.0) << p;
     }
     // The point of the warp: frame i rendered into frame i-2 is closer to the real frame i-2
     // than frame i shown unchanged. Views 2 and 3 are frames 4 and 5, whose targets (frames 2

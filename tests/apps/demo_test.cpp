@@ -66,6 +66,14 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
                   ev["camera_image"]["psnr_db_median"].get<double>() + 2.0) << v;
         EXPECT_GT(ev["vantage"]["ssim_median"].get<double>(), ev["camera_image"]["ssim_median"].get<double>()) << v;
     }
+    // The whole loop's rate under each protocol (the thesis's frames per second) is the held-out
+    // run's own.
+    for (const char* p : {"single", "integrated", "carved"}) {
+        const json sum = Load(out / (std::string("heldout_") + p) / "summary.json");
+        EXPECT_DOUBLE_EQ(h["held_out_views"][p]["frames_per_second"].get<double>(),
+                         sum["frames_per_second"]["wall"].get<double>())
+            << p;
+    }
     // The eye farther from the screen sees a view farther from the camera's.
     EXPECT_LT(h["views"]["dibr_20"]["camera_image_psnr_db"].get<double>(),
               h["views"]["dibr_15"]["camera_image_psnr_db"].get<double>());
@@ -75,6 +83,7 @@ TEST(Demo, RunsThePipelineAndItsHeadlineNumbersAreTheStagesOwn) {
     EXPECT_NE(page.find("Stage times of the run"), std::string::npos);
     EXPECT_NE(page.find("Stage breakdown (dibr_15)"), std::string::npos);
     EXPECT_NE(page.find("Held-out views: frame i rendered into frame i-2"), std::string::npos);
+    EXPECT_NE(page.find("<th>PSNR all dB</th><th>frames/s</th>"), std::string::npos);
     // The figure grid of a view: its middle frame stage by stage, then the view itself.
     EXPECT_NE(page.find(", stage by stage</h3>"), std::string::npos);
     for (const char* caption : {"input depth", "restored depth", "warped color", "contour",
