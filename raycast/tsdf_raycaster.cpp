@@ -535,8 +535,10 @@ void CollectFrustumLeaves(const TsdfVolume& volume,
 
 int RaycastOptions::CoarseSpacing(const PinholeIntrinsics& K) const {
     if (coarse_spacing > 0) return coarse_spacing;
+    // The smaller focal length: the wider angle between pixels decides.
+    const float f = std::min(K.fx, K.fy);
     int s = 4;
-    while (s < 16 && 2 * s <= K.fx / 64.f) s *= 2;
+    while (s < 16 && 2 * s <= f / 64.f) s *= 2;
     return s;
 }
 

@@ -38,10 +38,10 @@ struct RaycastOptions {
     bool coarse_to_fine = true;
     /// Pixels between the coarse pass's rays: 4, 8 or 16 (then every grid of half the spacing
     /// down to 2 pixels resolves from the one before it, as above). 0 = from the focal length:
-    /// the largest that is at most fx / 64 pixels (at least 4), so that rays are about 1/64 rad
-    /// apart at any resolution and what the coarse pass can miss has the same angular size:
-    /// 4 pixels at fx 262 (320x180 crops of a 640x480 Kinect), 8 at fx 525 (640x480). A larger
-    /// spacing than that is faster and loses more small surfaces.
+    /// the largest that is at most min(fx, fy) / 64 pixels (at least 4), so that rays are about
+    /// 1/64 rad apart at any resolution and what the coarse pass can miss has the same angular
+    /// size: 4 pixels at fx 262 (320x180 crops of a 640x480 Kinect), 8 at fx 525 (640x480). A
+    /// larger spacing than that is faster and loses more small surfaces.
     int coarse_spacing = 0;
     /// With coarse_to_fine, every 2nd pixel of every 2nd row is then bracketed (or marched) from
     /// the coarse grid, and a remaining pixel whose surrounding points of that 2-pixel grid are

@@ -475,6 +475,10 @@ TEST(TsdfRaycaster, CoarseSpacingFollowsTheFocalLength) {
     EXPECT_EQ(spacing(585.f), 8);    // 7-Scenes
     EXPECT_EQ(spacing(1050.f), 16);  // 1280x960
     EXPECT_EQ(spacing(5000.f), 16);
+    PinholeIntrinsics tall = testing::SmallCamera(640, 480);
+    tall.fx = 1050.f;
+    tall.fy = 525.f;  // the wider angle between rows decides
+    EXPECT_EQ(o.CoarseSpacing(tall), 8);
     RaycastOptions fixed;
     fixed.coarse_spacing = 8;
     EXPECT_EQ(fixed.CoarseSpacing(testing::SmallCamera(40, 30)), 8);
