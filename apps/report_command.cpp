@@ -488,22 +488,17 @@ json RunReport(const ReportArgs& a) {
         }
         if (!rows.empty()) {
             body << "<h2>Held-out views: frame i rendered into frame i-2</h2><p>Thesis 5.2 "
-                    "(Figures 5.5, "
-                    "5.6): the colour of each output frame, with its depth under each protocol, "
-                    "restored, "
-                    "warped and filled into the camera of the output frame two earlier, against "
-                    "that real "
-                    "frame. Medians over frames; overlap = pixels the warp covered. The difference "
-                    "images "
-                    "are <code>heldout_*/stages/*_h_difference.png</code>. frames/s is the whole "
-                    "loop "
+                    "(Figures 5.5, 5.6): the colour of each output frame, with its depth under "
+                    "each protocol, restored, warped and filled into the camera of the output "
+                    "frame two earlier, against that real frame. Medians over frames; overlap = "
+                    "pixels the warp covered. The difference images are "
+                    "<code>heldout_*/stages/*_h_difference.png</code>. frames/s is the whole loop "
                     "per frame under the protocol (its depth map: fusion and raycast for "
-                    "integrated and "
-                    "carved; restoration, warp, disocclusion, reading and writing): the thesis's "
-                    "2.8, "
-                    "2.3 and 2.2 frames/s for single, integrated and carved (5.1).</p><table><tr>"
-                    "<th>depth</th><th>frames</th><th>PSNR overlap dB</th><th>SSIM overlap</th>"
-                    "<th>MAE overlap</th><th>PSNR all dB</th><th>frames/s</th></tr>"
+                    "integrated and carved; restoration, warp, disocclusion, reading and "
+                    "writing): the thesis's 2.8, 2.3 and 2.2 frames/s for single, integrated and "
+                    "carved (5.1).</p><table><tr><th>depth</th><th>frames</th><th>PSNR overlap "
+                    "dB</th><th>SSIM overlap</th><th>MAE overlap</th><th>PSNR all dB</th>"
+                    "<th>frames/s</th></tr>"
                  << rows << "</table>";
             ++tables;
             body << BarChart("Held-out PSNR in the overlap", bars, "dB");

@@ -945,9 +945,9 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     };
     const bool c2f = options.coarse_to_fine;
     // The grids, coarsest first: spacing S, S / 2, ..., kMid pixels (S = CoarseSpacing(K)).
-    const int coarse_spacing = c2f ? options.CoarseSpacing(K) : kMid;
+    const int coarse_spacing = c2f ? options.CoarseSpacing(K) : 0;
     std::size_t levels = 0;
-    for (int s = coarse_spacing; c2f && s >= kMid; s /= 2) ++levels;
+    for (int s = coarse_spacing; s >= kMid; s /= 2) ++levels;
     grids_.resize(levels);  // kept between renders, as are their buffers
     for (std::size_t l = 0; l < levels; ++l) {
         Grid& g = grids_[l];
@@ -964,20 +964,20 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     if (c2f) {
         // The coarse grid marches.
         Grid& coarse = grids_.front();
-        tbb::parallel_for(tbb::blocked_range<int>(0, coarse.nv),
-                          [&](const tbb::blocked_range<int>& r) {
-                              Task t(volume, min_w, index_ptr, nullptr);
-                              for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
-                                  for (int cu = 0; cu < coarse.nu; ++cu) {
-                                      float z_lo, z_hi;
-                                      const int u = cu * coarse.spacing, v = cvv * coarse.spacing;
-                                      if (tile_range(u, v, &z_lo, &z_hi))
-                                          coarse.z[static_cast<std::size_t>(cvv) * coarse.nu + cu] =
-                                              cast(t, u, v, z_lo, z_hi);
-                                  }
-                              }
-                              steps.local() += t.steps;
-                          });
+        const auto march_rows = [&](const tbb::blocked_range<int>& r) {
+            Task t(volume, min_w, index_ptr, nullptr);
+            for (int cvv = r.begin(); cvv != r.end(); ++cvv) {
+                for (int cu = 0; cu < coarse.nu; ++cu) {
+                    float z_lo, z_hi;
+                    const int u = cu * coarse.spacing, v = cvv * coarse.spacing;
+                    if (tile_range(u, v, &z_lo, &z_hi))
+                        coarse.z[static_cast<std::size_t>(cvv) * coarse.nu + cu] =
+                            cast(t, u, v, z_lo, z_hi);
+                }
+            }
+            steps.local() += t.steps;
+        };
+        tbb::parallel_for(tbb::blocked_range<int>(0, coarse.nv), march_rows);
         // Each finer grid, down to the 2-pixel one, resolves from the one before it.
         for (std::size_t level = 1; level < grids_.size(); ++level) {
             const Grid& up = grids_[level - 1];

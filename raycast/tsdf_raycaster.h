@@ -44,7 +44,7 @@ struct RaycastOptions {
     /// larger spacing than that is faster and loses more small surfaces.
     int coarse_spacing = 0;
     /// With coarse_to_fine, every 2nd pixel of every 2nd row is then bracketed (or marched) from
-    /// the coarse grid, and a remaining pixel whose surrounding points of that 2-pixel grid are
+    /// the grid before it, and a remaining pixel whose surrounding points of that 2-pixel grid are
     /// all flat takes the interpolation of their 1/z instead of a bracket of its own. A point is
     /// flat when it and its 4 neighbours on the grid hit and its depth lies within this many
     /// voxels of the 1/z interpolation of each pair of opposite neighbours: the surface is

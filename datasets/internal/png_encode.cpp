@@ -65,28 +65,23 @@ bool EncodePng(const cv::Mat& image, std::vector<std::uint8_t>* out) {
     const std::size_t bpp = image.elemSize();
     const std::size_t n = static_cast<std::size_t>(image.cols) * bpp;  // bytes of a row
     const auto rows = static_cast<std::size_t>(image.rows);
-    // PNG limits: dimensions below 2^31; the deflate input must fit libdeflate's size_t maths.
-    if (static_cast<std::uint64_t>(image.cols) >= (1u << 31) ||
-        static_cast<std::uint64_t>(image.rows) >= (1u << 31)) {
-        return false;
-    }
     Scratch& s = ThreadScratch();
     if (!s.deflater) return false;
     s.filtered.resize(rows * (n + 1));
-    s.row.resize(n);
+    if (type != CV_8UC1) s.row.resize(n);
     for (std::size_t y = 0; y < rows; ++y) {
         const std::uint8_t* src = image.ptr<std::uint8_t>(static_cast<int>(y));
-        std::uint8_t* row = s.row.data();
-        if (type == CV_16UC1) {  // the machine's order to big-endian samples
+        const std::uint8_t* row = src;  // 8-bit grey is already in PNG byte order
+        if (type == CV_16UC1) {         // the machine's order to big-endian samples
             const auto* s16 = reinterpret_cast<const std::uint16_t*>(src);
             for (std::size_t i = 0; i < n / 2; ++i) {
-                row[2 * i] = static_cast<std::uint8_t>(s16[i] >> 8);
-                row[2 * i + 1] = static_cast<std::uint8_t>(s16[i] & 0xff);
+                s.row[2 * i] = static_cast<std::uint8_t>(s16[i] >> 8);
+                s.row[2 * i + 1] = static_cast<std::uint8_t>(s16[i] & 0xff);
             }
+            row = s.row.data();
         } else if (type == CV_8UC3) {  // OpenCV's BGR to RGB
-            SwapRedBlue(src, row, n);
-        } else {
-            std::memcpy(row, src, n);
+            SwapRedBlue(src, s.row.data(), n);
+            row = s.row.data();
         }
         // The Sub filter (type 1), as cv::imwrite's default: each byte minus the byte of the
         // pixel to its left.
