@@ -73,6 +73,8 @@ void TvInpaintOptions::Validate() const {
                                                    << " with L^2 = 8, need < 1 (unstable)");
     VANTAGE_CHECK_ARG(std::isfinite(step_scale) && step_scale >= 0.f,
                       "TvInpaintOptions::step_scale = " << step_scale);
+    VANTAGE_CHECK_ARG(relaxation > 0.f && relaxation < 2.f,
+                      "TvInpaintOptions::relaxation = " << relaxation << ", need (0, 2)");
     VANTAGE_CHECK_ARG(max_iterations > 0, "TvInpaintOptions::max_iterations = " << max_iterations);
     VANTAGE_CHECK_ARG(std::isfinite(gap_tolerance) && gap_tolerance >= 0.f,
                       "TvInpaintOptions::gap_tolerance = " << gap_tolerance);
@@ -137,15 +139,23 @@ __attribute__((always_inline)) inline void ForLanes(int i0, int i1, F&& terms) {
     for (; i < i1; ++i) terms(i, 0);
 }
 
-// Chambolle-Pock 2011, Alg. 1 (theta = 1) on one band, C coupled channels.
+// Chambolle-Pock 2011, Alg. 1 (theta = 1), over-relaxed (Condat 2013, Alg. 3.1), on one band,
+// C coupled channels: u~ = prox_G(u + tau div p), p~ = prox_F*(p + sigma grad(2 u~ - u)), then
+// (u, p) += rho ((u~, p~) - (u, p)). An iteration runs the dual half of one such step and the
+// primal half of the next (ubar = 2 u~ - u carries the extrapolation between them), so its
+// first iteration from p = 0 is exactly the plain algorithm's.
 template <int C>
 struct BandSolver {
     Band& b;
     const std::size_t n;
-    explicit BandSolver(Band& band) : b(band), n(static_cast<std::size_t>(band.size)) {}
+    const float rho_;  // over-relaxation
+    BandSolver(Band& band, float rho)
+        : b(band), n(static_cast<std::size_t>(band.size)), rho_(rho) {}
 
-    // p <- proj_{|p| <= g}((p + sigma grad ubar) * shrink): the weighted Huber prox of F*, on
-    // dual spans [j0, j1). Inlined into the SIMD clones that call it.
+    // p~ <- proj_{|p| <= g}((p + sigma grad ubar) * shrink), the weighted Huber prox of F*, on
+    // dual spans [j0, j1); p <- p + rho (p~ - p) (kRelax) or p~. Inlined into the SIMD clones
+    // that call it.
+    template <bool kRelax>
     __attribute__((always_inline)) inline void DualBody(int j0, int j1) {
         float* __restrict px[C];
         float* __restrict py[C];
@@ -159,6 +169,7 @@ struct BandSolver {
         const float* __restrict sy = b.sy.data();
         const float* __restrict sh = b.shrink.data();
         const float* __restrict rad = b.radius.data();
+        const float rho = rho_;
         for (int j = j0; j < j1; ++j) {
             const dibr_internal::DualSpan sp = b.dual[j];
             const int down = sp.down;
@@ -176,21 +187,27 @@ struct BandSolver {
                 const float s =
                     g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
                 for (int c = 0; c < C; ++c) {
-                    px[c][i] = qx[c] * s;
-                    py[c][i] = qy[c] * s;
+                    if constexpr (kRelax) {
+                        px[c][i] += rho * (qx[c] * s - px[c][i]);
+                        py[c][i] += rho * (qy[c] * s - py[c][i]);
+                    } else {
+                        px[c][i] = qx[c] * s;
+                        py[c][i] = qy[c] * s;
+                    }
                 }
             }
         }
     }
 
-    // u <- clamp(prox_G(u + tau div p)) on the box, ubar <- 2 u_new - u, on primal spans
-    // [j0, j1). A span may hold fixed pixels between its variables: their tau is 0, so they
-    // keep u (and ubar = u) exactly and never pass through the clamp. Writes max |u_new - u|
-    // per span to span_change when kChange.
-    template <bool kData, bool kChange>
+    // u~ <- clamp(prox_G(u + tau div p)) on the box, ubar <- 2 u~ - u, u <- u + rho (u~ - u)
+    // (kRelax) or u~, on primal spans [j0, j1). A span may hold fixed pixels between its
+    // variables: their tau is 0, so they keep u (and ubar = u) exactly and never pass through
+    // the clamp. Writes max |u~ - u| per span to span_change when kChange.
+    template <bool kData, bool kChange, bool kRelax>
     __attribute__((always_inline)) inline void PrimalBody(int j0, int j1) {
         const float* __restrict tau = b.tau.data();
         const float* __restrict c1 = kData ? b.c1.data() : nullptr;
+        const float rho = rho_;
         for (int j = j0; j < j1; ++j) {
             const dibr_internal::PrimalSpan sp = b.primal[j];
             const dibr_internal::BandComponent& comp = b.components[sp.component];
@@ -211,28 +228,33 @@ struct BandSolver {
                     v = tau[i] > 0.f ? std::min(std::max(v, lo), hi) : u[i];
                     if constexpr (kChange) change = std::max(change, std::abs(v - u[i]));
                     ub[i] = 2.f * v - u[i];
-                    u[i] = v;
+                    if constexpr (kRelax) {
+                        u[i] += rho * (v - u[i]);
+                    } else {
+                        u[i] = v;
+                    }
                 }
             }
             if constexpr (kChange) b.span_change[j] = change;
         }
     }
 
+    template <bool kRelax>
     __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualSpans(int j0, int j1) {
-        DualBody(j0, j1);
+        DualBody<kRelax>(j0, j1);
     }
-    template <bool kData, bool kChange>
+    template <bool kData, bool kChange, bool kRelax>
     __attribute__((noinline)) VANTAGE_SIMD_CLONES void PrimalSpans(int j0, int j1) {
-        PrimalBody<kData, kChange>(j0, j1);
+        PrimalBody<kData, kChange, kRelax>(j0, j1);
     }
 
     // One iteration over rows [k0, k1): the dual steps of their nodes, then the primal steps of
     // their variables (whose divergence reads the duals of a row and of the one above).
-    template <bool kData, bool kChange>
+    template <bool kData, bool kChange, bool kRelaxD, bool kRelaxP>
     __attribute__((noinline)) VANTAGE_SIMD_CLONES void SweepRows(int k0, int k1) {
         if (k0 >= k1) return;
-        DualBody(b.row_dual[k0], b.row_dual[k1]);
-        PrimalBody<kData, kChange>(b.row_primal[k0], b.row_primal[k1]);
+        DualBody<kRelaxD>(b.row_dual[k0], b.row_dual[k1]);
+        PrimalBody<kData, kChange, kRelaxP>(b.row_primal[k0], b.row_primal[k1]);
     }
 
     // One iteration over all rows, in one parallel loop (two, one per step, cost more than the
@@ -240,11 +262,11 @@ struct BandSolver {
     // both steps on rows [a, b - 1) (the last chunk: [a, b)); the primal steps of the rows b - 1
     // between chunks follow once all chunks are done. No chunk reads a value another chunk
     // writes in the same phase, and every step sees the values of the two-pass iteration.
-    template <bool kData, bool kChange>
+    template <bool kData, bool kChange, bool kRelaxD, bool kRelaxP>
     void Iterate(const std::vector<int>& chunks) {
         const int nc = static_cast<int>(chunks.size()) - 1;
         if (nc <= 1) {
-            SweepRows<kData, kChange>(0, static_cast<int>(b.rows.size()));
+            SweepRows<kData, kChange, kRelaxD, kRelaxP>(0, static_cast<int>(b.rows.size()));
             return;
         }
         const int* rd = b.row_dual.data();
@@ -252,13 +274,30 @@ struct BandSolver {
         tbb::parallel_for(tbb::blocked_range<int>(0, nc, 1), [&](const tbb::blocked_range<int>& r) {
             for (int c = r.begin(); c != r.end(); ++c) {
                 const int a = chunks[c], e = chunks[c + 1];
-                if (c > 0) DualSpans(rd[a - 1], rd[a]);
-                SweepRows<kData, kChange>(a, c + 1 < nc ? e - 1 : e);
+                if (c > 0) DualSpans<kRelaxD>(rd[a - 1], rd[a]);
+                SweepRows<kData, kChange, kRelaxD, kRelaxP>(a, c + 1 < nc ? e - 1 : e);
             }
         });
         for (int c = 0; c + 1 < nc; ++c) {
             const int k = chunks[c + 1] - 1;
-            PrimalSpans<kData, kChange>(rp[k], rp[k + 1]);
+            PrimalSpans<kData, kChange, kRelaxP>(rp[k], rp[k + 1]);
+        }
+    }
+
+    // One iteration, its dual and its primal half each relaxed or plain (with the change only
+    // when both are plain).
+    template <bool kData>
+    void Step(const std::vector<int>& chunks, bool relax_dual, bool relax_primal, bool change) {
+        if (relax_dual && relax_primal) {
+            Iterate<kData, false, true, true>(chunks);
+        } else if (relax_dual) {
+            Iterate<kData, false, true, false>(chunks);
+        } else if (relax_primal) {
+            Iterate<kData, false, false, true>(chunks);
+        } else if (change) {
+            Iterate<kData, true, false, false>(chunks);
+        } else {
+            Iterate<kData, false, false, false>(chunks);
         }
     }
 
@@ -422,22 +461,27 @@ struct BandSolver {
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         const std::vector<int> chunks =
             Chunks(parallel ? tbb::this_task_arena::max_concurrency() : 1);
+        // Iteration k runs the dual half of step k - 1 (ubar) and the primal half of step k.
+        // The stopping test after iteration k needs a feasible pair (u in the box, |p| <= g):
+        // steps k - 1 and k are plain, and a step's two halves always share their relaxation.
+        const bool relaxed = rho_ != 1.f;
+        const auto is_check = [&](int k) {
+            return k % o.check_every == 0 || k == o.max_iterations;
+        };
         for (int it = 1; it <= o.max_iterations; ++it) {
-            const bool check = it % o.check_every == 0 || it == o.max_iterations;
-            float change = std::numeric_limits<float>::infinity();
-            if (check && o.change_tolerance > 0.f) {
-                if (data) {
-                    Iterate<true, true>(chunks);
-                } else {
-                    Iterate<false, true>(chunks);
-                }
-                change =
-                    np > 0 ? *std::max_element(b.span_change.begin(), b.span_change.end()) : 0.f;
-            } else if (data) {
-                Iterate<true, false>(chunks);
+            const bool check = is_check(it);
+            const bool with_change = check && o.change_tolerance > 0.f;
+            const bool relax_dual = relaxed && !check && (it == 1 || !is_check(it - 1));
+            const bool relax_primal = relaxed && !check && !is_check(it + 1);
+            if (data) {
+                Step<true>(chunks, relax_dual, relax_primal, with_change);
             } else {
-                Iterate<false, false>(chunks);
+                Step<false>(chunks, relax_dual, relax_primal, with_change);
             }
+            const float change = !with_change ? std::numeric_limits<float>::infinity()
+                                 : np > 0
+                                     ? *std::max_element(b.span_change.begin(), b.span_change.end())
+                                     : 0.f;
             st.iterations = it;
             if (!check) continue;
             Gap(parallel, data, o.huber_alpha, &st.energy, &st.gap);
@@ -512,7 +556,7 @@ template <int C>
 ComponentStats SolveBand(const TvInpaintOptions& o, Band* band) {
     dibr_internal::Finalize(o.step_scale, o.auto_step_factor, o.tau, o.sigma, o.huber_alpha,
                             o.lambda, band);
-    return BandSolver<C>(*band).Solve(o);
+    return BandSolver<C>(*band, o.relaxation).Solve(o);
 }
 
 }  // namespace

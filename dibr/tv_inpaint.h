@@ -61,6 +61,12 @@ struct TvInpaintOptions {
                                     // equivariant to scaling u. 0 = automatic per component:
                                     // auto_step_factor x the range of its boundary values
     float auto_step_factor = 0.3f;  // see step_scale, > 0
+    float relaxation = 1.9f;        // over-relaxation rho of the primal-dual step, in (0, 2): each
+                                    // step moves (u, p) rho times the plain Chambolle-Pock step
+                                    // (Condat 2013, Alg. 3.1); 1 = plain. The steps next to a
+                                    // stopping test are plain, so the gap is taken at a feasible
+                                    // pair. 1.9 reached the same gap in 0.55-0.65x the iterations
+                                    // of 1 on the built-in restore cases
     int max_iterations = 400;       // per component, > 0
     float gap_tolerance = 1e-3f;    // stop when the relative primal-dual gap (gap / energy) of a
                                     // component falls below this, >= 0 (0 = off)

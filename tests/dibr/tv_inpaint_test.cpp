@@ -629,13 +629,15 @@ TEST(TvInpaint, UnstableStepsAndBadOptionsRejected) {
     o.sigma = 0.3f;
     EXPECT_THROW(TvInpainter{o}, InvalidArgument);
     using Edit = void (*)(TvInpaintOptions&);
-    for (Edit bad :
-         std::initializer_list<Edit>{[](TvInpaintOptions& x) { x.huber_alpha = -1; },
-                                     [](TvInpaintOptions& x) { x.lambda = NAN; },
-                                     [](TvInpaintOptions& x) { x.max_iterations = 0; },
-                                     [](TvInpaintOptions& x) { x.check_every = 0; },
-                                     [](TvInpaintOptions& x) { x.data_ring_px = 0; },
-                                     [](TvInpaintOptions& x) { x.gap_tolerance = -1; }}) {
+    for (Edit bad : std::initializer_list<Edit>{[](TvInpaintOptions& x) { x.huber_alpha = -1; },
+                                                [](TvInpaintOptions& x) { x.lambda = NAN; },
+                                                [](TvInpaintOptions& x) { x.max_iterations = 0; },
+                                                [](TvInpaintOptions& x) { x.check_every = 0; },
+                                                [](TvInpaintOptions& x) { x.data_ring_px = 0; },
+                                                [](TvInpaintOptions& x) { x.gap_tolerance = -1; },
+                                                [](TvInpaintOptions& x) { x.relaxation = 0; },
+                                                [](TvInpaintOptions& x) { x.relaxation = 2; },
+                                                [](TvInpaintOptions& x) { x.relaxation = NAN; }}) {
         TvInpaintOptions b;
         bad(b);
         EXPECT_THROW(TvInpainter{b}, InvalidArgument);
@@ -831,6 +833,31 @@ TEST(TvInpaint, InputWarmStartNanIsPushPullAndAGuessReachesTheOracle) {
 }
 
 // The coarse-to-fine warm start keeps results independent of the thread count.
+// Over-relaxation changes only the path: plain (rho = 1) and relaxed steps reach the oracle's
+// minimiser whatever the cadence of the stopping test (whose neighbouring steps are plain), and
+// the default relaxation needs fewer iterations than the plain steps for the same gap.
+TEST(TvInpaint, RelaxedStepsReachTheOracleInFewerIterations) {
+    std::mt19937 rng(350);
+    const EllipseHoleProblem p(&rng, 15.0);
+    const testing::ReferenceTvProblem& pr = p.pr;
+    TvInpaintOptions o = p.Options();
+    ASSERT_GT(o.relaxation, 1.5f);
+    int relaxed_iterations = 0;
+    for (const int every : {1, 2, 3, 10}) {
+        o.check_every = every;
+        const TvInpaintResult r = TvInpainter(o).Inpaint(p.f, pr.known, p.g);
+        EXPECT_TRUE(r.converged) << "check every " << every << ", gap " << r.relative_gap;
+        EXPECT_LT(MaxAbsDiff(r.image, p.ref), 1e-4) << "check every " << every;
+        if (every == 10) relaxed_iterations = r.iterations;
+    }
+    o.relaxation = 1.f;
+    const TvInpaintResult plain = TvInpainter(o).Inpaint(p.f, pr.known, p.g);
+    EXPECT_TRUE(plain.converged);
+    EXPECT_LT(MaxAbsDiff(plain.image, p.ref), 1e-4);
+    EXPECT_LT(relaxed_iterations, 0.8 * plain.iterations)
+        << relaxed_iterations << " relaxed against " << plain.iterations << " plain";
+}
+
 TEST(TvInpaint, CoarseToFineOneAndTwoThreadsIdentical) {
     std::mt19937 rng(330);
     const cv::Mat1f f = RandomImage(160, 120, &rng);
