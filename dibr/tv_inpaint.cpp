@@ -11,6 +11,7 @@
 #include <limits>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+#include <type_traits>
 #include <vector>
 
 #include "dibr/internal/band.h"
@@ -102,6 +103,14 @@ struct ComponentStats {
     bool converged = false;
     int exact = 0;  // components solved without iterating
     std::int64_t variables = 0, iterated_variables = 0, stored = 0;
+};
+
+// The state of one batch's solve between stopping tests.
+struct BatchRun {
+    ComponentStats st;
+    std::vector<int> chunks;  // row chunks of the parallel sweep
+    bool parallel = false;    // the band runs its loops in parallel
+    bool active = false;      // still iterating
 };
 
 // Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
@@ -450,17 +459,23 @@ struct BandSolver {
         GapAt(parallel, data, alpha, b.px.data(), b.py.data(), energy, gap);
     }
 
-    ComponentStats Solve(const TvInpaintOptions& o) {
-        const int np = static_cast<int>(b.primal.size());
-        const bool parallel = b.size >= o.parallel_min_pixels;
-        const bool data = o.lambda > 0.f;
-        ComponentStats st;
+    // Starts a solve: ubar = u and the row chunks of the parallel sweep.
+    void Start(const TvInpaintOptions& o, BatchRun* run) {
         // Every warm start lies in the box (push-pull and the coarse start are clamped to it, the
         // cold start is its middle), so a variable the primal step passes by (tau = 0: no
         // weighted edge) already is where the step's clamp would put it.
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
-        const std::vector<int> chunks =
-            Chunks(parallel ? tbb::this_task_arena::max_concurrency() : 1);
+        run->parallel = b.size >= o.parallel_min_pixels;
+        run->chunks = Chunks(run->parallel ? tbb::this_task_arena::max_concurrency() : 1);
+    }
+
+    // Runs the iterations up to and including the next stopping test (or max_iterations),
+    // then takes the energy and the gap there. Sets run->st.converged when this batch met a
+    // tolerance of its own.
+    void Advance(const TvInpaintOptions& o, BatchRun* run) {
+        const int np = static_cast<int>(b.primal.size());
+        const bool data = o.lambda > 0.f;
+        ComponentStats& st = run->st;
         // Iteration k runs the dual half of step k - 1 (ubar) and the primal half of step k.
         // The stopping test after iteration k needs a feasible pair (u in the box, |p| <= g):
         // steps k - 1 and k are plain, and a step's two halves always share their relaxation.
@@ -468,30 +483,27 @@ struct BandSolver {
         const auto is_check = [&](int k) {
             return k % o.check_every == 0 || k == o.max_iterations;
         };
-        for (int it = 1; it <= o.max_iterations; ++it) {
+        for (int it = st.iterations + 1; it <= o.max_iterations; ++it) {
             const bool check = is_check(it);
             const bool with_change = check && o.change_tolerance > 0.f;
             const bool relax_dual = relaxed && !check && (it == 1 || !is_check(it - 1));
             const bool relax_primal = relaxed && !check && !is_check(it + 1);
             if (data) {
-                Step<true>(chunks, relax_dual, relax_primal, with_change);
+                Step<true>(run->chunks, relax_dual, relax_primal, with_change);
             } else {
-                Step<false>(chunks, relax_dual, relax_primal, with_change);
+                Step<false>(run->chunks, relax_dual, relax_primal, with_change);
             }
+            st.iterations = it;
+            if (!check) continue;
             const float change = !with_change ? std::numeric_limits<float>::infinity()
                                  : np > 0
                                      ? *std::max_element(b.span_change.begin(), b.span_change.end())
                                      : 0.f;
-            st.iterations = it;
-            if (!check) continue;
-            Gap(parallel, data, o.huber_alpha, &st.energy, &st.gap);
-            if ((o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
-                change < o.change_tolerance) {
-                st.converged = true;
-                break;
-            }
+            Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap);
+            st.converged = (o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
+                           change < o.change_tolerance;
+            return;
         }
-        return st;
     }
 };
 
@@ -553,10 +565,30 @@ float SolveSinglePixel(
 }
 
 template <int C>
-ComponentStats SolveBand(const TvInpaintOptions& o, Band* band) {
+void StartBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
     dibr_internal::Finalize(o.step_scale, o.auto_step_factor, o.tau, o.sigma, o.huber_alpha,
                             o.lambda, band);
-    return BandSolver<C>(*band, o.relaxation).Solve(o);
+    BandSolver<C>(*band, o.relaxation).Start(o, run);
+}
+
+template <int C>
+void AdvanceBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
+    BandSolver<C>(*band, o.relaxation).Advance(o, run);
+}
+
+// Calls f(std::integral_constant<int, C>()) for a run-time channel count C in [1, 4].
+template <typename F>
+void WithChannels(int channels, F&& f) {
+    switch (channels) {
+        case 1:
+            return f(std::integral_constant<int, 1>());
+        case 2:
+            return f(std::integral_constant<int, 2>());
+        case 3:
+            return f(std::integral_constant<int, 3>());
+        default:
+            return f(std::integral_constant<int, 4>());
+    }
 }
 
 }  // namespace
@@ -566,6 +598,7 @@ struct TvInpainter::Scratch {
     std::vector<Band> bands;                // one per batch, reused between calls
     std::vector<std::vector<int>> batches;  // components per batch
     std::vector<int> singles;               // one-pixel components solved directly
+    std::vector<BatchRun> runs;             // one per batch
     std::vector<ComponentStats> batch_stats, single_stats;
     // kCoarseToFine: the 2x coarser problem, its solver and the upsampled warm start.
     std::unique_ptr<TvInpainter> coarse;
@@ -806,57 +839,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         in.initial = &s.initial;
     }
 
-    // Batches are independent problems: any order, any thread; each writes only its own
-    // variables of res.image.
-    tbb::parallel_for(tbb::blocked_range<int>(0, nbatch, 1), [&](const tbb::blocked_range<int>& r) {
-        for (int bi = r.begin(); bi != r.end(); ++bi) {
-            Band& b = s.bands[bi];
-            ComponentStats& st = s.batch_stats[bi];
-            b.Clear();
-            for (const int c : s.batches[bi]) {
-                float constant[dibr_internal::kMaxChannels];
-                if (dibr_internal::AppendComponent(in, c + 1, comps.boxes[c], push_pull, &b,
-                                                   constant)) {
-                    continue;
-                }
-                // A constant boundary: the constant has energy 0, the minimum.
-                const cv::Rect& box = comps.boxes[c];
-                for (int y = box.y; y < box.y + box.height; ++y) {
-                    const int* lab = comps.labels[y];
-                    float* out = res.image.ptr<float>(y);
-                    for (int x = box.x; x < box.x + box.width; ++x) {
-                        if (lab[x] != c + 1) continue;
-                        for (int ch = 0; ch < C; ++ch) out[x * C + ch] = constant[ch];
-                    }
-                }
-                ++st.exact;
-                st.variables += comps.areas[c];
-            }
-            st.converged = true;
-            if (b.components.empty()) continue;
-            const int exact = st.exact;
-            const std::int64_t exact_vars = st.variables;
-            switch (C) {
-                case 1:
-                    st = SolveBand<1>(o, &b);
-                    break;
-                case 2:
-                    st = SolveBand<2>(o, &b);
-                    break;
-                case 3:
-                    st = SolveBand<3>(o, &b);
-                    break;
-                default:
-                    st = SolveBand<4>(o, &b);
-                    break;
-            }
-            st.exact = exact;
-            st.iterated_variables = b.num_variables();
-            st.variables = exact_vars + st.iterated_variables;
-            st.stored = b.size;
-            dibr_internal::WriteBack(b, &res.image);
-        }
-    });
+    // One-pixel holes are exact; their energy counts in the relative gap of the call.
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.singles.size(), 64),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                           for (std::size_t j = r.begin(); j != r.end(); ++j) {
@@ -882,6 +865,98 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                               st.variables = 1;
                           }
                       });
+
+    // Set-up: the bands of the batches (independent problems: any order, any thread); the
+    // components with a constant boundary are written at once.
+    s.runs.resize(nbatch);
+    tbb::parallel_for(tbb::blocked_range<int>(0, nbatch, 1), [&](const tbb::blocked_range<int>& r) {
+        for (int bi = r.begin(); bi != r.end(); ++bi) {
+            Band& b = s.bands[bi];
+            ComponentStats& st = s.batch_stats[bi];
+            BatchRun& run = s.runs[bi];
+            run.st = ComponentStats();
+            run.active = false;
+            b.Clear();
+            for (const int c : s.batches[bi]) {
+                float constant[dibr_internal::kMaxChannels];
+                if (dibr_internal::AppendComponent(in, c + 1, comps.boxes[c], push_pull, &b,
+                                                   constant)) {
+                    continue;
+                }
+                // A constant boundary: the constant has energy 0, the minimum.
+                const cv::Rect& box = comps.boxes[c];
+                for (int y = box.y; y < box.y + box.height; ++y) {
+                    const int* lab = comps.labels[y];
+                    float* out = res.image.ptr<float>(y);
+                    for (int x = box.x; x < box.x + box.width; ++x) {
+                        if (lab[x] != c + 1) continue;
+                        for (int ch = 0; ch < C; ++ch) out[x * C + ch] = constant[ch];
+                    }
+                }
+                ++st.exact;
+                st.variables += comps.areas[c];
+            }
+            st.converged = true;
+            if (b.components.empty()) continue;
+            WithChannels(C, [&](auto c) { StartBand<decltype(c)::value>(o, &b, &run); });
+            run.active = true;
+        }
+    });
+
+    // Rounds: every active batch iterates up to its next stopping test (in parallel), then the
+    // decisions are taken in batch order, so they do not depend on the thread count. A batch
+    // stops when it meets a tolerance of its own or max_iterations; all stop once the gap
+    // summed over every batch meets gap_tolerance against the energy summed over the call (a
+    // batch of little energy need not meet the relative gap alone).
+    double exact_energy = 0;
+    for (const ComponentStats& st : s.single_stats) exact_energy += st.energy;
+    bool all_within_gap = false;
+    std::vector<int> active;
+    for (;;) {
+        active.clear();
+        for (int bi = 0; bi < nbatch; ++bi) {
+            if (s.runs[bi].active) active.push_back(bi);
+        }
+        if (active.empty()) break;
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size(), 1),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t j = r.begin(); j != r.end(); ++j) {
+                                  const int bi = active[j];
+                                  WithChannels(C, [&](auto c) {
+                                      AdvanceBand<decltype(c)::value>(o, &s.bands[bi], &s.runs[bi]);
+                                  });
+                              }
+                          });
+        double gap = 0, energy = exact_energy;
+        for (int bi = 0; bi < nbatch; ++bi) {
+            gap += s.runs[bi].st.gap;
+            energy += s.runs[bi].st.energy;
+        }
+        all_within_gap = o.gap_tolerance > 0.f && gap <= o.gap_tolerance * energy;
+        for (const int bi : active) {
+            BatchRun& run = s.runs[bi];
+            run.active =
+                !all_within_gap && !run.st.converged && run.st.iterations < o.max_iterations;
+        }
+    }
+
+    // Write-back of the iterated batches.
+    tbb::parallel_for(tbb::blocked_range<int>(0, nbatch, 1), [&](const tbb::blocked_range<int>& r) {
+        for (int bi = r.begin(); bi != r.end(); ++bi) {
+            Band& b = s.bands[bi];
+            if (b.components.empty()) continue;
+            ComponentStats& st = s.batch_stats[bi];
+            const int exact = st.exact;
+            const std::int64_t exact_vars = st.variables;
+            st = s.runs[bi].st;
+            st.converged = st.converged || all_within_gap;
+            st.exact = exact;
+            st.iterated_variables = b.num_variables();
+            st.variables = exact_vars + st.iterated_variables;
+            st.stored = b.size;
+            dibr_internal::WriteBack(b, &res.image);
+        }
+    });
 
     res.components = ncomp;
     res.converged = true;

@@ -68,8 +68,10 @@ struct TvInpaintOptions {
                                     // pair. 1.9 reached the same gap in 0.55-0.65x the iterations
                                     // of 1 on the built-in restore cases
     int max_iterations = 400;       // per component, > 0
-    float gap_tolerance = 1e-3f;    // stop when the relative primal-dual gap (gap / energy) of a
-                                    // component falls below this, >= 0 (0 = off)
+    float gap_tolerance = 1e-3f;    // a component stops when its relative primal-dual gap
+                                    // (gap / energy) falls below this, and all stop when the
+                                    // call's does (gap and energy summed over the components),
+                                    // >= 0 (0 = off)
     float change_tolerance = 0.f;   // or when max |u^{k+1} - u^k| falls below this, u, >= 0
                                     // (0 = off)
     int check_every = 10;           // iterations between stopping tests (one extra pass), > 0
@@ -99,7 +101,8 @@ struct TvInpaintResult {
     double energy = 0;                  // primal energy of the band
     double gap = 0;                     // primal-dual gap (>= 0; 0 for components solved exactly)
     double relative_gap = 0;            // gap / energy (0 when energy is 0)
-    bool converged = false;             // every component met a stopping tolerance (or was exact)
+    bool converged = false;             // the call's relative gap met gap_tolerance, or every
+                                        // component met a stopping tolerance (or was exact)
     int components = 0;                 // connected components of unknown pixels
     int exact_components = 0;          // of those, solved without iterating (constant or one pixel)
     std::int64_t hole_pixels = 0;      // unknown pixels

@@ -858,6 +858,43 @@ TEST(TvInpaint, RelaxedStepsReachTheOracleInFewerIterations) {
         << relaxed_iterations << " relaxed against " << plain.iterations << " plain";
 }
 
+// The relative gap is the call's: a component of little energy (a blob in a gentle ramp) is
+// a hard problem on its own relative gap, but it stops once the gap summed over the call meets
+// the tolerance against the call's energy, so the call needs fewer iterations than that
+// component alone would (here it does not reach it in float within 20000 iterations), and the
+// reported relative gap still meets the tolerance.
+TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
+    std::mt19937 rng(360);
+    const int w = 96, h = 48;
+    cv::Mat1f f = RandomImage(w, h, &rng);
+    for (int y = 0; y < h; ++y) {
+        for (int x = w / 2; x < w; ++x) f(y, x) = 2.f + 0.002f * x + 0.001f * y;
+    }
+    cv::Mat1b textured = cv::Mat1b::zeros(h, w), gentle = cv::Mat1b::zeros(h, w);
+    cv::circle(textured, {24, 24}, 12, 255, -1);
+    cv::circle(gentle, {72, 24}, 15, 255, -1);
+    TvInpaintOptions o;
+    o.huber_alpha = 0.02f;
+    o.gap_tolerance = 1e-3f;
+    o.max_iterations = 20000;
+    o.batch_variables = 1;  // each component its own batch
+    const TvInpaintResult both = TvInpainter(o).Inpaint(f, (textured | gentle) == 0);
+    const TvInpaintResult alone = TvInpainter(o).Inpaint(f, gentle == 0);
+    ASSERT_EQ(both.components, 2);
+    EXPECT_TRUE(both.converged);
+    EXPECT_LE(both.relative_gap, 1e-3);
+    EXPECT_LT(both.iterations, alone.iterations);
+    EXPECT_LT(both.iterations, 1000);
+    // The decision is taken on sums in component order: threads do not change it.
+    TvInpaintResult one;
+    {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 1);
+        one = TvInpainter(o).Inpaint(f, (textured | gentle) == 0);
+    }
+    EXPECT_EQ(one.iterations, both.iterations);
+    EXPECT_EQ(MaxAbsDiff(one.image, both.image), 0.0);
+}
+
 TEST(TvInpaint, CoarseToFineOneAndTwoThreadsIdentical) {
     std::mt19937 rng(330);
     const cv::Mat1f f = RandomImage(160, 120, &rng);
