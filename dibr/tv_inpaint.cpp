@@ -469,10 +469,10 @@ struct BandSolver {
         run->chunks = Chunks(run->parallel ? tbb::this_task_arena::max_concurrency() : 1);
     }
 
-    // Runs the iterations up to and including the next stopping test (or max_iterations),
-    // then takes the energy and the gap there. Sets run->st.converged when this batch met a
-    // tolerance of its own.
-    void Advance(const TvInpaintOptions& o, BatchRun* run) {
+    // Runs the iterations up to and including iteration `last` (or max_iterations), taking
+    // the energy and the gap at every stopping test; returns early, with run->st.converged
+    // set, once this batch meets a tolerance of its own.
+    void Advance(const TvInpaintOptions& o, int last, BatchRun* run) {
         const int np = static_cast<int>(b.primal.size());
         const bool data = o.lambda > 0.f;
         ComponentStats& st = run->st;
@@ -483,7 +483,7 @@ struct BandSolver {
         const auto is_check = [&](int k) {
             return k % o.check_every == 0 || k == o.max_iterations;
         };
-        for (int it = st.iterations + 1; it <= o.max_iterations; ++it) {
+        for (int it = st.iterations + 1; it <= std::min(last, o.max_iterations); ++it) {
             const bool check = is_check(it);
             const bool with_change = check && o.change_tolerance > 0.f;
             const bool relax_dual = relaxed && !check && (it == 1 || !is_check(it - 1));
@@ -502,7 +502,7 @@ struct BandSolver {
             Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap);
             st.converged = (o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
                            change < o.change_tolerance;
-            return;
+            if (st.converged) return;
         }
     }
 };
@@ -572,8 +572,8 @@ void StartBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
 }
 
 template <int C>
-void AdvanceBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
-    BandSolver<C>(*band, o.relaxation).Advance(o, run);
+void AdvanceBand(const TvInpaintOptions& o, int last, Band* band, BatchRun* run) {
+    BandSolver<C>(*band, o.relaxation).Advance(o, last, run);
 }
 
 // Calls f(std::integral_constant<int, C>()) for a run-time channel count C in [1, 4].
@@ -903,16 +903,21 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         }
     });
 
-    // Rounds: every active batch iterates up to its next stopping test (in parallel), then the
-    // decisions are taken in batch order, so they do not depend on the thread count. A batch
-    // stops when it meets a tolerance of its own or max_iterations; all stop once the gap
-    // summed over every batch meets gap_tolerance against the energy summed over the call (a
-    // batch of little energy need not meet the relative gap alone).
+    // Rounds of kRoundTests stopping tests: every active batch iterates in parallel until it
+    // meets a tolerance of its own, reaches max_iterations or ends the round; after a round,
+    // all stop once the gap summed over every batch meets gap_tolerance against the energy
+    // summed over the call (a batch of little energy need not meet the relative gap alone).
+    // The decision is taken on sums in batch order, so it does not depend on the thread
+    // count. Rounds are long (400 iterations at the default check_every) because each round's
+    // end idles a thread: rounds of 10 tests cost 9% of the 320x180 restore in `vantage bench
+    // dibr`, which stops at the default 400 iterations, rounds of 40 nothing there.
     double exact_energy = 0;
     for (const ComponentStats& st : s.single_stats) exact_energy += st.energy;
     bool all_within_gap = false;
     std::vector<int> active;
-    for (;;) {
+    constexpr int kRoundTests = 40;
+    for (int round = 1;; ++round) {
+        const int last = round * kRoundTests * o.check_every;
         active.clear();
         for (int bi = 0; bi < nbatch; ++bi) {
             if (s.runs[bi].active) active.push_back(bi);
@@ -923,7 +928,8 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                               for (std::size_t j = r.begin(); j != r.end(); ++j) {
                                   const int bi = active[j];
                                   WithChannels(C, [&](auto c) {
-                                      AdvanceBand<decltype(c)::value>(o, &s.bands[bi], &s.runs[bi]);
+                                      AdvanceBand<decltype(c)::value>(o, last, &s.bands[bi],
+                                                                      &s.runs[bi]);
                                   });
                               }
                           });
