@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 #include <sstream>
+#include <string>
 
 #include "apps/cli.h"
 #include "apps/stats.h"
@@ -58,6 +60,7 @@ nlohmann::json ToJson(const TvInpaintOptions& o) {
             {"sigma", o.sigma},
             {"step_scale", o.step_scale},
             {"auto_step_factor", o.auto_step_factor},
+            {"relaxation", o.relaxation},
             {"max_iterations", o.max_iterations},
             {"gap_tolerance", o.gap_tolerance},
             {"change_tolerance", o.change_tolerance},
@@ -272,6 +275,20 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
         ->capture_default_str();
     cmd->add_option("--gap", args->tv.gap_tolerance, "Relative primal-dual gap tolerance")
         ->capture_default_str();
+    cmd->add_option("--relaxation", args->tv.relaxation,
+                    "Over-relaxation of the primal-dual steps, in (0, 2) (1 = plain)")
+        ->capture_default_str()
+        ->check(CLI::Validator(
+            [](std::string& v) {
+                try {
+                    std::size_t end = 0;
+                    const float r = std::stof(v, &end);
+                    if (end == v.size() && r > 0.f && r < 2.f) return std::string();
+                } catch (const std::exception&) {
+                }
+                return std::string("must be a number strictly inside (0, 2), not " + v);
+            },
+            "in (0, 2)"));
     cmd->add_option("--weights", *weight_kind, "Colour weights: rational|exponential")
         ->capture_default_str();
     cmd->add_option("--weight-s", args->weights.s, "Rational weights: gradient scale, levels/px")

@@ -101,6 +101,26 @@ TEST(Cli, SynthMovedObjectFlagRecordsTheMove) {
     EXPECT_TRUE(still["moves"].empty());
 }
 
+TEST(Cli, RestoreRelaxationFlagReachesTheSolverAndIsRangeChecked) {
+    testing::TempDir dir;
+    const std::string scene = dir.file("scene");
+    ASSERT_EQ(Vantage("synth --out " + scene + " --frames 2 --size 64x48").code, 0);
+    const std::string common = "restore " + scene + " --frames 1 --quiet";
+    const CliRun plain = Vantage(common + " --relaxation 1 --out " + dir.file("plain"));
+    ASSERT_EQ(plain.code, 0) << plain.out;
+    std::ifstream in(dir.file("plain") + "/summary.json");
+    EXPECT_EQ(nlohmann::json::parse(in)["tv"]["relaxation"].get<float>(), 1.f);
+    ASSERT_EQ(Vantage(common + " --out " + dir.file("default")).code, 0);
+    std::ifstream in_default(dir.file("default") + "/summary.json");
+    EXPECT_EQ(nlohmann::json::parse(in_default)["tv"]["relaxation"].get<float>(),
+              TvInpaintOptions().relaxation);
+    for (const char* bad : {"0", "2", "-1", "many", "1.5x"}) {
+        const CliRun r = Vantage(common + " --relaxation " + bad + " --out " + dir.file("bad"));
+        EXPECT_EQ(r.code, 2) << bad;
+        EXPECT_NE(r.out.find("--relaxation"), std::string::npos) << r.out;
+    }
+}
+
 TEST(Cli, SolverCapFlagsReachTheViewSynthesis) {
     testing::TempDir dir;
     const std::string scene = dir.file("scene");
