@@ -917,7 +917,8 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     std::vector<int> active;
     constexpr int kRoundTests = 40;
     for (int round = 1;; ++round) {
-        const int last = round * kRoundTests * o.check_every;
+        const int last = static_cast<int>(std::min<std::int64_t>(
+            std::int64_t{round} * kRoundTests * o.check_every, o.max_iterations));
         active.clear();
         for (int bi = 0; bi < nbatch; ++bi) {
             if (s.runs[bi].active) active.push_back(bi);

@@ -955,6 +955,12 @@ TEST(TvInpaint, ReportsTheGapAndStopsAtTheTolerance) {
     EXPECT_FALSE(s.converged);
     // Continuing lowers the energy towards the converged one (the gap bounds the distance).
     EXPECT_GE(s.energy + 1e-9, r.energy - r.gap);
+    // A stopping test that never comes before max_iterations: the last iteration is one.
+    o.check_every = std::numeric_limits<int>::max();
+    o.max_iterations = 7;
+    const TvInpaintResult once = TvInpainter(o).Inpaint(f, hole == 0);
+    EXPECT_EQ(once.iterations, 7);
+    EXPECT_GT(once.gap, 0.0);
 }
 
 }  // namespace
