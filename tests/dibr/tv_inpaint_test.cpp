@@ -832,7 +832,6 @@ TEST(TvInpaint, InputWarmStartNanIsPushPullAndAGuessReachesTheOracle) {
     }
 }
 
-// The coarse-to-fine warm start keeps results independent of the thread count.
 // Over-relaxation changes only the path: plain (rho = 1) and relaxed steps reach the oracle's
 // minimiser whatever the cadence of the stopping test (whose neighbouring steps are plain), and
 // the default relaxation needs fewer iterations than the plain steps for the same gap.
@@ -895,6 +894,7 @@ TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     EXPECT_EQ(MaxAbsDiff(one.image, both.image), 0.0);
 }
 
+// The coarse-to-fine warm start keeps results independent of the thread count.
 TEST(TvInpaint, CoarseToFineOneAndTwoThreadsIdentical) {
     std::mt19937 rng(330);
     const cv::Mat1f f = RandomImage(160, 120, &rng);
