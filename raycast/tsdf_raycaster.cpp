@@ -44,10 +44,11 @@ struct Camera {
     float fx, fy, cx, cy;
     int width, height;
     float voxel_m;
+    float inv_fx, inv_fy, inv_voxel_m;  // their reciprocals: no division per ray
 
     /// Ray direction (voxels per metre of z-depth) of pixel (u, v).
     Eigen::Vector3f Direction(float u, float v) const {
-        return R * Eigen::Vector3f((u - cx) / fx, (v - cy) / fy, 1.f) / voxel_m;
+        return R * Eigen::Vector3f((u - cx) * inv_fx, (v - cy) * inv_fy, 1.f) * inv_voxel_m;
     }
 };
 
@@ -314,8 +315,55 @@ class RayMarcher {
                 for (int i = 0; i < 8; ++i) seen[i] = Seen(cur_, n + kOff[i]);
             }
         } else {
-            // The cell straddles leaves: 2 to 8 of them, each through the leaf cache.
             const int sx = (x & 7) == 7, sy = (y & 7) == 7, sz = (z & 7) == 7;
+            // The cell straddles two leaves along one axis (7 in 8 straddling cells): four
+            // corners in each, at fixed offsets, with their mask bits in one or two words per
+            // leaf. This path only takes the case with both leaves there and all 8 corners
+            // observed; anything else takes the general one below.
+            if (!use_weight_ && sx + sy + sz == 1 && Leaf(x, y, z)) {
+                const int a = sx ? 0 : sy ? 1 : 2;
+                Coord next_origin = origin_;
+                next_origin[a] += 8;
+                const LeafRef b = Lookup(next_origin);
+                if (b.leaf != nullptr) {
+                    const int n = LeafOffset(x, y, z), xs = x & 7;
+                    const auto& ma = cur_.leaf->getValueMask();
+                    const auto& mb = b.leaf->getValueMask();
+                    const float* ta = cur_.tsdf;
+                    const float* tb = b.tsdf;
+                    // Bits s.. of slabs x and x + 1 of both leaves' masks, the second's from
+                    // bit s - d (d: the offset of its corners before this leaf's).
+                    const auto both_slabs = [&](int s_, int d) {
+                        return (ma.getWord<std::uint64_t>(xs) >> s_) &
+                               (ma.getWord<std::uint64_t>(xs + 1) >> s_) &
+                               (mb.getWord<std::uint64_t>(xs) >> (s_ - d)) &
+                               (mb.getWord<std::uint64_t>(xs + 1) >> (s_ - d));
+                    };
+                    const int s_ = n & 63;
+                    bool all = false;
+                    if (a == 0) {  // corners (0, y, z) here, (1, y, z) in b's slab x = 0
+                        all = ((ma.getWord<std::uint64_t>(7) >> s_) &
+                               (mb.getWord<std::uint64_t>(0) >> s_) & 0x303u) == 0x303u;
+                        c = {ta[n],  ta[n + 1],  ta[n + 8],  ta[n + 9],
+                             tb[s_], tb[s_ + 1], tb[s_ + 8], tb[s_ + 9]};
+                    } else if (a == 1) {  // corners (x, 0, z) here, (x, 1, z) in b's row y = 0
+                        const int nb = n - 56;
+                        all = (both_slabs(s_, 56) & 0x3u) == 0x3u;
+                        c = {ta[n],      ta[n + 1],  tb[nb],      tb[nb + 1],
+                             ta[n + 64], ta[n + 65], tb[nb + 64], tb[nb + 65]};
+                    } else {  // corners (x, y, 0) here, (x, y, 1) in b's column z = 0
+                        const int nb = n - 7;
+                        all = (both_slabs(s_, 7) & 0x101u) == 0x101u;
+                        c = {ta[n],      tb[nb],      ta[n + 8],  tb[nb + 8],
+                             ta[n + 64], tb[nb + 64], ta[n + 72], tb[nb + 72]};
+                    }
+                    if (all) {
+                        *value = Lerp(c, fx, fy, fz) * inv_voxel_;
+                        return true;
+                    }
+                }
+            }
+            // The cell straddles leaves: 2 to 8 of them, each through the leaf cache.
             LeafRef refs[8];  // by (bx << 2 | by << 1 | bz); copies, as cache slots can collide
             for (int bx = 0; bx <= sx; ++bx) {
                 for (int by = 0; by <= sy; ++by) {
@@ -587,6 +635,9 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     cam.width = K.width;
     cam.height = K.height;
     cam.voxel_m = voxel_m;
+    cam.inv_fx = 1.f / cam.fx;
+    cam.inv_fy = 1.f / cam.fy;
+    cam.inv_voxel_m = 1.f / voxel_m;
     const Eigen::Matrix3f cam_from_volume_R = cam.R.transpose();
 
     // 1. Leaves in the frustum, found through the tree (nodes outside it are skipped whole).
@@ -882,8 +933,8 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     // miss; else the nearest surface the corners saw, bracketed around its predicted depth; else
     // a march over that surface's depths, the farther surface the corners saw bracketed, and a
     // march over the rest.
-    const auto resolve = [&](Task& t, int u, int v, const float c[4], float au, float av,
-                             float z_lo, float z_hi) -> float {
+    const auto resolve = [&](Task& t, int u, int v, const float c[4], const float ci[4], float au,
+                             float av, float z_lo, float z_hi) -> float {
         float lo = kInf, hi = 0.f;
         for (int i = 0; i < 4; ++i) {
             if (c[i] > 0.f) lo = std::min(lo, c[i]);
@@ -902,9 +953,9 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             if (!(c[i] > 0.f)) continue;
             const int far = c[i] - lo > kCoarseSpreadVoxels * voxel_m * std::max(1.f, c[i]);
             if (!far) near_hi = std::max(near_hi, c[i]);
-            inv[far] += w[i] / c[i];
+            inv[far] += w[i] * ci[i];
             wsum[far] += w[i];
-            inv_any[far] += 1.f / c[i];
+            inv_any[far] += ci[i];
             ++count[far];
         }
         const auto predict = [&](int k) {
@@ -929,19 +980,32 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         }
         return cast(t, u, v, std::max(z_from, z_near_end - margin), z_hi);
     };
-    // Corners and position of pixel (u, v) in the cell of a grid of spacing s (n columns and m
-    // rows, values g): corner indices into g in *idx.
-    const auto cell = [](const std::vector<float>& g, int s, int n, int m, int u, int v, float c[4],
-                         float* au, float* av, std::size_t idx[4]) {
-        const int i0 = u / s, j0 = v / s;
-        const int i1 = std::min(i0 + 1, n - 1), j1 = std::min(j0 + 1, m - 1);
-        *au = i1 > i0 ? static_cast<float>(u - i0 * s) / s : 0.f;
-        *av = j1 > j0 ? static_cast<float>(v - j0 * s) / s : 0.f;
-        idx[0] = static_cast<std::size_t>(j0) * n + i0;
-        idx[1] = static_cast<std::size_t>(j0) * n + i1;
-        idx[2] = static_cast<std::size_t>(j1) * n + i0;
-        idx[3] = static_cast<std::size_t>(j1) * n + i1;
-        for (int i = 0; i < 4; ++i) c[i] = g[idx[i]];
+    // Corners and position of point (i, j) of a grid of half g's spacing in g's cell around it:
+    // the corners' depths in c, their inverses in ci, their indices into g in idx, and the
+    // position (0 or 1/2 per axis) in au, av.
+    const auto cell = [](const Grid& g, int i, int j, float c[4], float ci[4], float* au, float* av,
+                         std::size_t idx[4]) {
+        const int i0 = i >> 1, j0 = j >> 1;
+        const int i1 = std::min(i0 + 1, g.nu - 1), j1 = std::min(j0 + 1, g.nv - 1);
+        *au = i1 > i0 && (i & 1) ? 0.5f : 0.f;
+        *av = j1 > j0 && (j & 1) ? 0.5f : 0.f;
+        idx[0] = static_cast<std::size_t>(j0) * g.nu + i0;
+        idx[1] = static_cast<std::size_t>(j0) * g.nu + i1;
+        idx[2] = static_cast<std::size_t>(j1) * g.nu + i0;
+        idx[3] = static_cast<std::size_t>(j1) * g.nu + i1;
+        for (int k = 0; k < 4; ++k) {
+            c[k] = g.z[idx[k]];
+            ci[k] = g.inv[idx[k]];
+        }
+    };
+    // The inverse depths of a grid, once its depths are final (1 / z per hit, 0 per miss): each
+    // point's is read by up to 4 points of the next grid and by the flat test.
+    const auto invert = [](Grid& g) {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g.z.size(), 4096),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t k = r.begin(); k != r.end(); ++k)
+                                  g.inv[k] = g.z[k] > 0.f ? 1.f / g.z[k] : 0.f;
+                          });
     };
     const bool c2f = options.coarse_to_fine;
     // The grids, coarsest first: spacing S, S / 2, ..., kMid pixels (S = CoarseSpacing(K)).
@@ -955,10 +1019,12 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         g.nu = (K.width - 1) / g.spacing + 1;
         g.nv = (K.height - 1) / g.spacing + 1;
         g.z.assign(static_cast<std::size_t>(g.nu) * g.nv, 0.f);
+        g.inv.resize(g.z.size());
     }
     const int nmu = (K.width - 1) / kMid + 1, nmv = (K.height - 1) / kMid + 1;
     static const std::vector<float> kNoGrid;
     const std::vector<float>& mid = c2f ? grids_.back().z : kNoGrid;  // the 2-pixel grid
+    const std::vector<float>& mid_inv = c2f ? grids_.back().inv : kNoGrid;
     flat_.assign(c2f ? mid.size() : 0, 0);
     tbb::enumerable_thread_specific<std::size_t> interpolated(0);
     if (c2f) {
@@ -978,6 +1044,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             steps.local() += t.steps;
         };
         tbb::parallel_for(tbb::blocked_range<int>(0, coarse.nv), march_rows);
+        invert(coarse);
         // Each finer grid, down to the 2-pixel one, resolves from the one before it.
         for (std::size_t level = 1; level < grids_.size(); ++level) {
             const Grid& up = grids_[level - 1];
@@ -989,20 +1056,20 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                         for (int i = 0; i < g.nu; ++i) {
                             const int u = i * g.spacing, v = j * g.spacing;
                             float& out_z = g.z[static_cast<std::size_t>(j) * g.nu + i];
-                            if (u % up.spacing == 0 && v % up.spacing == 0) {
-                                out_z = up.z[static_cast<std::size_t>(v / up.spacing) * up.nu +
-                                             u / up.spacing];
+                            if (((i | j) & 1) == 0) {  // a point of the grid before
+                                out_z = up.z[static_cast<std::size_t>(j >> 1) * up.nu + (i >> 1)];
                                 continue;
                             }
-                            float z_lo, z_hi, c[4], au, av;
+                            float z_lo, z_hi, c[4], ci[4], au, av;
                             std::size_t idx[4];
                             if (!tile_range(u, v, &z_lo, &z_hi)) continue;
-                            cell(up.z, up.spacing, up.nu, up.nv, u, v, c, &au, &av, idx);
-                            out_z = resolve(t, u, v, c, au, av, z_lo, z_hi);
+                            cell(up, i, j, c, ci, &au, &av, idx);
+                            out_z = resolve(t, u, v, c, ci, au, av, z_lo, z_hi);
                         }
                     }
                     steps.local() += t.steps;
                 });
+            invert(g);
         }
         // Flat points of the 2-pixel grid: hits whose 4 neighbours hit and whose depth is within
         // flat_tol of the 1/z interpolation of either pair of opposite neighbours (1/z is affine
@@ -1016,13 +1083,15 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                     for (int j = r.begin(); j != r.end(); ++j) {
                         for (int i = 1; i + 1 < nmu; ++i) {
                             const std::size_t k = static_cast<std::size_t>(j) * nmu + i;
-                            const float z = mid[k], l = mid[k - 1], rt = mid[k + 1],
-                                        up = mid[k - nmu], dn = mid[k + nmu];
-                            if (!(z > 0.f && l > 0.f && rt > 0.f && up > 0.f && dn > 0.f)) continue;
+                            // Inverse depths: of the point, and left, right, up, down of it.
+                            const float i0 = mid_inv[k], il = mid_inv[k - 1], ir = mid_inv[k + 1],
+                                        iu = mid_inv[k - nmu], id = mid_inv[k + nmu];
+                            if (!(i0 > 0.f && il > 0.f && ir > 0.f && iu > 0.f && id > 0.f))
+                                continue;
                             // Depth off the neighbours' interpolation, to first order in 1/z.
-                            const float s = 0.5f * z * z;
-                            const float du = std::abs(2.f / z - 1.f / l - 1.f / rt) * s,
-                                        dv = std::abs(2.f / z - 1.f / up - 1.f / dn) * s;
+                            const float z = mid[k], s = 0.5f * z * z;
+                            const float du = std::abs(2.f * i0 - il - ir) * s,
+                                        dv = std::abs(2.f * i0 - iu - id) * s;
                             flat_[k] = du <= flat_tol && dv <= flat_tol;
                         }
                     }
@@ -1041,26 +1110,26 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 float hit_z = 0;
                 if (!c2f) {
                     hit_z = cast(t, u, v, z_lo, z_hi);
-                } else if (u % kMid == 0 && v % kMid == 0) {
-                    hit_z = mid[static_cast<std::size_t>(v / kMid) * nmu + u / kMid];
+                } else if (((u | v) & 1) == 0) {  // a point of the 2-pixel grid
+                    hit_z = mid[static_cast<std::size_t>(v >> 1) * nmu + (u >> 1)];
                 } else {
-                    float c[4], au, av;
+                    float c[4], ci[4], au, av;
                     std::size_t idx[4];
-                    cell(mid, kMid, nmu, nmv, u, v, c, &au, &av, idx);
+                    cell(grids_.back(), u, v, c, ci, &au, &av, idx);
                     const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
                     bool flat = true;
                     float inv = 0, wsum = 0;
                     for (int i = 0; i < 4; ++i) {
                         if (w[i] == 0.f) continue;
                         flat = flat && flat_[idx[i]];
-                        inv += w[i] / c[i];
+                        inv += w[i] * ci[i];
                         wsum += w[i];
                     }
                     if (flat) {
                         hit_z = wsum / inv;
                         ++n_interpolated;
                     } else {
-                        hit_z = resolve(t, u, v, c, au, av, z_lo, z_hi);
+                        hit_z = resolve(t, u, v, c, ci, au, av, z_lo, z_hi);
                     }
                 }
                 if (!(hit_z > 0.f)) continue;

@@ -114,6 +114,7 @@ class TsdfRaycaster {
     struct Grid {
         int spacing = 0, nu = 0, nv = 0;  // pixels between points; columns, rows
         std::vector<float> z;             // hits, m (0 = miss), row-major
+        std::vector<float> inv;           // 1 / z, 1/m (0 = miss)
     };
     std::vector<Grid> grids_;                  // coarse_to_fine's grids, coarsest first
     std::vector<std::uint8_t> flat_;           // 2-pixel grid points that are flat
