@@ -1,5 +1,6 @@
 #include "datasets/internal/image_decode.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -206,6 +207,28 @@ Header ReadHeader(const std::string& path) {
     return {{static_cast<int>(d.width), static_cast<int>(d.height)}, png, f.size()};
 }
 
+/// Fails unless every chunk of the PNG of `size` bytes that read(offset, n, out) gives lies
+/// within it, up to IEND (a file that ends before IEND is left to the decoder). libpng allocates
+/// a chunk's claimed length before reading it: a 71-byte file claiming a 1 GiB text chunk
+/// made it allocate 1 GiB.
+template <typename Read>
+void CheckPngChunks(const std::string& path, std::uint64_t size, Read&& read) {
+    std::uint64_t offset = 8;
+    std::uint8_t h[8];
+    while (offset + 8 <= size && read(offset, sizeof h, h)) {
+        const std::uint64_t length = Be32(h);
+        const std::string type(reinterpret_cast<const char*>(h + 4), 4);
+        if (length > 0x7fffffffu || offset + 12 + length > size) {
+            throw IoError(path, "corrupt or truncated PNG: chunk '" + type + "' at byte " +
+                                    std::to_string(offset) + " claims " + std::to_string(length) +
+                                    " bytes, past the end of the file (" + std::to_string(size) +
+                                    " bytes)");
+        }
+        if (type == "IEND") return;
+        offset += 12 + length;
+    }
+}
+
 }  // namespace
 
 cv::Size ReadImageHeaderSize(const std::string& path) { return ReadHeader(path).size; }
@@ -227,10 +250,26 @@ void DecodeImageFile(const std::string& path, int flags, cv::Mat* out) {
         if (header.png && header.file_bytes <= plausible) {
             thread_local std::vector<std::uint8_t> bytes;
             if (!ReadWholeFile(path, &bytes)) throw IoError(path, "cannot read the image file");
-            if (!DecodePng(bytes.data(), bytes.size(), flags, out))
+            if (!DecodePng(bytes.data(), bytes.size(), flags, out)) {
+                // OpenCV's libpng, which believes chunk lengths: check them first.
+                CheckPngChunks(path, bytes.size(),
+                               [&](std::uint64_t offset, std::size_t n, std::uint8_t* o) {
+                                   if (offset > bytes.size() || n > bytes.size() - offset)
+                                       return false;
+                                   std::copy_n(bytes.data() + offset, n, o);
+                                   return true;
+                               });
                 *out = cv::imdecode(bytes, flags);
+            }
             if (bytes.capacity() > kKeptScratchBytes) std::vector<std::uint8_t>().swap(bytes);
         } else {
+            if (header.png) {
+                HeaderBytes f(path);
+                CheckPngChunks(path, f.size(),
+                               [&](std::uint64_t offset, std::size_t n, std::uint8_t* o) {
+                                   return f.Read(offset, n, o);
+                               });
+            }
             *out = cv::imread(path, flags);
         }
     } catch (const cv::Exception& e) {

@@ -134,6 +134,31 @@ TEST_F(ImageHeaders, HugeClaimedSizesAreIoErrorsBeforeAnyAllocation) {
     }
 }
 
+TEST_F(ImageHeaders, APngChunkClaimingMoreThanTheFileIsAnIoErrorBeforeDecoding) {
+    // Found by fuzz_middlebury_disparity: a 71-byte 4x3 PNG whose second chunk (iTXt) claims
+    // 0x40000017 bytes. Our decoder declines it; libpng, behind OpenCV, allocated the claimed
+    // 1 GiB before reading the chunk.
+    const std::string bytes(
+        "\x89\x50\x4e\x47\x0d\x0a\x1a\x0a\x00\x00\x00\x0d\x49\x48\x44\x52\x00\x00\x00\x04"
+        "\x00\x00\x00\x03\x08\x00\x00\x00\x00\x91\x9f\xf1\x1a\x40\x00\x00\x17\x69\x54\x58"
+        "\x74\x70\x48\x59\x73\x08\x1d\x63\xac\x60\x60\x6c\x60\x60\x74\x45\x58\x74\xab\x01"
+        "\x84\x76\x74\x83\x4e\x00\x44\xae\x42\x60\x82",
+        71);
+    for (const char* name : {"claims.png", "claims.pgm"}) {
+        const std::string path = Write(name, bytes);
+        EXPECT_EQ(ReadImageHeaderSize(path), cv::Size(4, 3));  // the header itself is fine
+        EXPECT_THROW(ReadColorImage(path), IoError);
+        try {
+            ReadDepthImage(path, DepthEncoding{});
+            FAIL() << "expected an IoError";
+        } catch (const IoError& e) {
+            const std::string what = e.what();
+            EXPECT_NE(what.find("'iTXt'"), std::string::npos) << what;
+            EXPECT_NE(what.find("1073741847 bytes"), std::string::npos) << what;
+        }
+    }
+}
+
 TEST_F(ImageHeaders, SizesComeFromEachFormatsHeader) {
     EXPECT_EQ(ReadImageHeaderSize(Write("a.pgm", "P2\n# c\n4 3\n255\n0 1 2 3\n")), cv::Size(4, 3));
     std::string png("\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR\0\0\x02\x80\0\0\x01\xe0\x10\0\0\0\0", 29);
