@@ -1021,11 +1021,10 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         g.z.assign(static_cast<std::size_t>(g.nu) * g.nv, 0.f);
         g.inv.resize(g.z.size());
     }
-    const int nmu = (K.width - 1) / kMid + 1, nmv = (K.height - 1) / kMid + 1;
-    static const std::vector<float> kNoGrid;
-    const std::vector<float>& mid = c2f ? grids_.back().z : kNoGrid;  // the 2-pixel grid
-    const std::vector<float>& mid_inv = c2f ? grids_.back().inv : kNoGrid;
-    flat_.assign(c2f ? mid.size() : 0, 0);
+    static const Grid kNoGrid;
+    const Grid& mid = c2f ? grids_.back() : kNoGrid;  // the 2-pixel grid
+    const int nmu = mid.nu;
+    flat_.assign(mid.z.size(), 0);
     tbb::enumerable_thread_specific<std::size_t> interpolated(0);
     if (c2f) {
         // The coarse grid marches.
@@ -1078,18 +1077,18 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         const float flat_tol = options.interpolate_flat_voxels * voxel_m;
         if (flat_tol > 0.f) {
             tbb::parallel_for(
-                tbb::blocked_range<int>(1, std::max(1, nmv - 1)),
+                tbb::blocked_range<int>(1, std::max(1, mid.nv - 1)),
                 [&](const tbb::blocked_range<int>& r) {
                     for (int j = r.begin(); j != r.end(); ++j) {
                         for (int i = 1; i + 1 < nmu; ++i) {
                             const std::size_t k = static_cast<std::size_t>(j) * nmu + i;
                             // Inverse depths: of the point, and left, right, up, down of it.
-                            const float i0 = mid_inv[k], il = mid_inv[k - 1], ir = mid_inv[k + 1],
-                                        iu = mid_inv[k - nmu], id = mid_inv[k + nmu];
+                            const float i0 = mid.inv[k], il = mid.inv[k - 1], ir = mid.inv[k + 1],
+                                        iu = mid.inv[k - nmu], id = mid.inv[k + nmu];
                             if (!(i0 > 0.f && il > 0.f && ir > 0.f && iu > 0.f && id > 0.f))
                                 continue;
                             // Depth off the neighbours' interpolation, to first order in 1/z.
-                            const float z = mid[k], s = 0.5f * z * z;
+                            const float z = mid.z[k], s = 0.5f * z * z;
                             const float du = std::abs(2.f * i0 - il - ir) * s,
                                         dv = std::abs(2.f * i0 - iu - id) * s;
                             flat_[k] = du <= flat_tol && dv <= flat_tol;
@@ -1111,11 +1110,11 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 if (!c2f) {
                     hit_z = cast(t, u, v, z_lo, z_hi);
                 } else if (((u | v) & 1) == 0) {  // a point of the 2-pixel grid
-                    hit_z = mid[static_cast<std::size_t>(v >> 1) * nmu + (u >> 1)];
+                    hit_z = mid.z[static_cast<std::size_t>(v >> 1) * nmu + (u >> 1)];
                 } else {
                     float c[4], ci[4], au, av;
                     std::size_t idx[4];
-                    cell(grids_.back(), u, v, c, ci, &au, &av, idx);
+                    cell(mid, u, v, c, ci, &au, &av, idx);
                     const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
                     bool flat = true;
                     float inv = 0, wsum = 0;
