@@ -15,54 +15,110 @@ void Grow(std::vector<T>* v, std::size_t n, T value) {
     v->resize(n, value);
 }
 
+// Calls f(y, x, i) for every stored pixel of the component inside the image, i its storage index.
+template <typename F>
+void ForStoredPixels(const Band& band, const BandComponent& comp, int W, int H, F&& f) {
+    for (int k = comp.row_begin; k < comp.row_end; ++k) {
+        const SpanRow& r = band.rows[k];
+        if (r.y < 0 || r.y >= H) continue;
+        for (int p = r.piece_begin; p < r.piece_end; ++p) {
+            const RowPiece& pc = band.pieces[p];
+            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) f(r.y, x, pc.base + x);
+        }
+    }
+}
+
+// The piece of a row holding column x, for non-decreasing x between calls; null if none.
+class PieceCursor {
+   public:
+    PieceCursor(const Band& band, const SpanRow& row)
+        : p_(band.pieces.data() + row.piece_begin), end_(band.pieces.data() + row.piece_end) {}
+    const RowPiece* At(int x) {
+        while (p_ != end_ && p_->x1 <= x) ++p_;
+        return p_ != end_ && p_->x0 <= x ? p_ : nullptr;
+    }
+
+   private:
+    const RowPiece* p_;
+    const RowPiece* end_;
+};
+
 // Push-pull interpolation (Gortler et al. 1996) over the bounding box of the component's rows:
 // 2x2 means of the known pixels up to the first level without a gap, then every gap takes the
 // bilinear interpolation of the coarser level (pixel-centre aligned). Writes the unknown
 // variables of the component into band->tmp (interleaved), clamped to the box.
+//
+// The finest level is the image itself: level 1 is pushed straight from the image and the
+// known mask, and the pull to the finest level is evaluated at the component's unknown
+// variables only, so the set-up costs one pass over the box, not a copy of it and a pass over
+// every pixel of it.
 void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
     const int W = in.image->cols, H = in.image->rows, C = in.channels;
     int bx0 = W, bx1 = 0, by0 = H, by1 = 0;
     for (int k = comp.row_begin; k < comp.row_end; ++k) {
         const SpanRow& r = band->rows[k];
-        if (r.y < 0 || r.y >= H) continue;
-        bx0 = std::min(bx0, std::max(r.x0, 0));
-        bx1 = std::max(bx1, std::min(r.x1, W));
+        if (r.y < 0 || r.y >= H || r.piece_begin == r.piece_end) continue;
+        bx0 = std::min(bx0, std::max(band->pieces[r.piece_begin].x0, 0));
+        bx1 = std::max(bx1, std::min(band->pieces[r.piece_end - 1].x1, W));
         by0 = std::min(by0, r.y);
         by1 = std::max(by1, r.y + 1);
     }
     struct Level {
         int w, h;
-        std::size_t off;
+        std::size_t off;  // into the stored pyramid (levels 1 and up)
     };
     Level levels[32];
     int nlev = 1;
     levels[0] = {bx1 - bx0, by1 - by0, 0};
-    std::size_t total = static_cast<std::size_t>(levels[0].w) * levels[0].h;
+    std::size_t total = 0;
     while ((levels[nlev - 1].w > 1 || levels[nlev - 1].h > 1) && nlev < 32) {
         const Level& l = levels[nlev - 1];
         levels[nlev] = {(l.w + 1) / 2, (l.h + 1) / 2, total};
         total += static_cast<std::size_t>(levels[nlev].w) * levels[nlev].h;
         ++nlev;
     }
-    band->pyr.assign(total * C, 0.f);
-    band->pyr_w.assign(total, 0);
+    band->pyr.resize(total * C);
+    band->pyr_w.resize(total);
     float* v = band->pyr.data();
     std::uint8_t* w = band->pyr_w.data();
-    bool complete = true;
-    for (int y = 0; y < levels[0].h; ++y) {
-        const float* img = in.image->ptr<float>(by0 + y);
-        const std::uint8_t* kn = (*in.known)[by0 + y];
-        for (int x = 0; x < levels[0].w; ++x) {
-            const std::size_t j = static_cast<std::size_t>(y) * levels[0].w + x;
-            if (!kn[bx0 + x]) {
-                complete = false;
-                continue;
-            }
-            w[j] = 1;
-            for (int c = 0; c < C; ++c) v[j * C + c] = img[(bx0 + x) * C + c];
-        }
-    }
+    // The component has unknown pixels, so the finest level is never complete.
+    bool complete = nlev == 1;
     int top = 0;
+    if (nlev > 1) {
+        // Level 1 from the image: the mean of the known pixels of each 2x2 block, summed in
+        // the order (0, 0), (1, 0), (0, 1), (1, 1) as the coarser levels are.
+        const Level& g = levels[1];
+        complete = true;
+        for (int y = 0; y < g.h; ++y) {
+            const int fy0 = by0 + 2 * y, fy1 = std::min(fy0 + 1, by1 - 1);
+            const std::uint8_t* k0 = (*in.known)[fy0];
+            const std::uint8_t* k1 = (*in.known)[fy1];
+            const float* i0 = in.image->ptr<float>(fy0);
+            const float* i1 = in.image->ptr<float>(fy1);
+            const bool two_rows = fy1 > fy0;
+            for (int x = 0; x < g.w; ++x) {
+                const int xa = bx0 + 2 * x, xb = std::min(xa + 1, bx1 - 1);
+                // Selects, not branches: the blocks' known patterns are irregular. A block
+                // cut by the box's edge counts its pixels inside the box once.
+                const bool a = k0[xa] != 0, b = xb > xa && k0[xb] != 0;
+                const bool c = two_rows && k1[xa] != 0, d = two_rows && xb > xa && k1[xb] != 0;
+                const int cnt = int(a) + int(b) + int(c) + int(d);
+                const std::size_t j = static_cast<std::size_t>(y) * g.w + x;
+                w[j] = cnt > 0;
+                complete = complete && cnt > 0;
+                const float n = static_cast<float>(std::max(cnt, 1));
+                for (int ch = 0; ch < C; ++ch) {
+                    float sum = 0.f;
+                    sum += a ? i0[xa * C + ch] : 0.f;
+                    sum += b ? i0[xb * C + ch] : 0.f;
+                    sum += c ? i1[xa * C + ch] : 0.f;
+                    sum += d ? i1[xb * C + ch] : 0.f;
+                    v[j * C + ch] = sum / n;
+                }
+            }
+        }
+        top = 1;
+    }
     while (!complete && top + 1 < nlev) {
         const Level& f = levels[top];
         const Level& g = levels[top + 1];
@@ -82,89 +138,76 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
                     }
                 }
                 const std::size_t j = g.off + static_cast<std::size_t>(y) * g.w + x;
+                w[j] = cnt > 0;
                 if (cnt == 0) {
                     complete = false;
+                    for (int c = 0; c < C; ++c) v[j * C + c] = 0.f;
                     continue;
                 }
-                w[j] = 1;
                 for (int c = 0; c < C; ++c) v[j * C + c] = sum[c] / static_cast<float>(cnt);
             }
         }
         ++top;
     }
-    for (int l = top; l-- > 0;) {
-        const Level& f = levels[l];
+    // The bilinear pull of level l + 1 at pixel (x, y) of level l, channel c.
+    const auto pull = [&](int l, int x, int y, int c) {
         const Level& g = levels[l + 1];
+        const float cy = 0.5f * y - 0.25f;
+        const int y0 = static_cast<int>(std::floor(cy));
+        const float ty = cy - static_cast<float>(y0);
+        const int ya = std::clamp(y0, 0, g.h - 1), yb = std::clamp(y0 + 1, 0, g.h - 1);
+        const float cx = 0.5f * x - 0.25f;
+        const int x0 = static_cast<int>(std::floor(cx));
+        const float tx = cx - static_cast<float>(x0);
+        const int xa = std::clamp(x0, 0, g.w - 1), xb = std::clamp(x0 + 1, 0, g.w - 1);
+        const std::size_t a = g.off + static_cast<std::size_t>(ya) * g.w;
+        const std::size_t b = g.off + static_cast<std::size_t>(yb) * g.w;
+        const float top_v = (1 - tx) * v[(a + xa) * C + c] + tx * v[(a + xb) * C + c];
+        const float bot_v = (1 - tx) * v[(b + xa) * C + c] + tx * v[(b + xb) * C + c];
+        return (1 - ty) * top_v + ty * bot_v;
+    };
+    for (int l = top; l-- > 1;) {
+        const Level& f = levels[l];
         for (int y = 0; y < f.h; ++y) {
-            const float cy = 0.5f * y - 0.25f;
-            const int y0 = static_cast<int>(std::floor(cy));
-            const float ty = cy - static_cast<float>(y0);
-            const int ya = std::clamp(y0, 0, g.h - 1), yb = std::clamp(y0 + 1, 0, g.h - 1);
             for (int x = 0; x < f.w; ++x) {
                 const std::size_t j = f.off + static_cast<std::size_t>(y) * f.w + x;
                 if (w[j]) continue;
-                const float cx = 0.5f * x - 0.25f;
-                const int x0 = static_cast<int>(std::floor(cx));
-                const float tx = cx - static_cast<float>(x0);
-                const int xa = std::clamp(x0, 0, g.w - 1), xb = std::clamp(x0 + 1, 0, g.w - 1);
-                const std::size_t a = g.off + static_cast<std::size_t>(ya) * g.w;
-                const std::size_t b = g.off + static_cast<std::size_t>(yb) * g.w;
-                for (int c = 0; c < C; ++c) {
-                    const float top_v = (1 - tx) * v[(a + xa) * C + c] + tx * v[(a + xb) * C + c];
-                    const float bot_v = (1 - tx) * v[(b + xa) * C + c] + tx * v[(b + xb) * C + c];
-                    v[j * C + c] = (1 - ty) * top_v + ty * bot_v;
-                }
+                for (int c = 0; c < C; ++c) v[j * C + c] = pull(l, x, y, c);
             }
         }
     }
-    for (int k = comp.row_begin; k < comp.row_end; ++k) {
-        const SpanRow& r = band->rows[k];
-        for (int x = r.primal_x0; x < r.primal_x1; ++x) {
-            const int i = r.base + x;
-            if (!band->var[i] || (*in.known)(r.y, x)) continue;
-            const std::size_t j = static_cast<std::size_t>(r.y - by0) * levels[0].w + (x - bx0);
-            for (int c = 0; c < C; ++c) {
-                band->tmp[static_cast<std::size_t>(i) * C + c] =
-                    std::clamp(v[j * C + c], comp.lo[c], comp.hi[c]);
-            }
+    ForStoredPixels(*band, comp, W, H, [&](int y, int x, int i) {
+        if (!band->var[i] || (*in.known)(y, x)) return;
+        for (int c = 0; c < C; ++c) {
+            band->tmp[static_cast<std::size_t>(i) * C + c] =
+                std::clamp(nlev > 1 ? pull(0, x - bx0, y - by0, c) : 0.f, comp.lo[c], comp.hi[c]);
         }
-    }
+    });
 }
 
 // Cold start: the middle of the box.
 void MidFill(const BandInputs& in, const BandComponent& comp, Band* band) {
     const int C = in.channels;
-    for (int k = comp.row_begin; k < comp.row_end; ++k) {
-        const SpanRow& r = band->rows[k];
-        for (int x = r.primal_x0; x < r.primal_x1; ++x) {
-            const int i = r.base + x;
-            if (!band->var[i] || (*in.known)(r.y, x)) continue;
-            for (int c = 0; c < C; ++c) {
-                band->tmp[static_cast<std::size_t>(i) * C + c] = 0.5f * (comp.lo[c] + comp.hi[c]);
-            }
+    ForStoredPixels(*band, comp, in.image->cols, in.image->rows, [&](int y, int x, int i) {
+        if (!band->var[i] || (*in.known)(y, x)) return;
+        for (int c = 0; c < C; ++c) {
+            band->tmp[static_cast<std::size_t>(i) * C + c] = 0.5f * (comp.lo[c] + comp.hi[c]);
         }
-    }
+    });
 }
 
 // Warm start from a given image (the coarse level of a pyramid solve), clamped to the box.
 void InitialFill(const BandInputs& in, const BandComponent& comp, Band* band) {
     const int C = in.channels;
-    for (int k = comp.row_begin; k < comp.row_end; ++k) {
-        const SpanRow& r = band->rows[k];
-        if (r.primal_x0 >= r.primal_x1) continue;
-        const float* init = in.initial->ptr<float>(r.y);
-        const std::uint8_t* kn = (*in.known)[r.y];
-        for (int x = r.primal_x0; x < r.primal_x1; ++x) {
-            const int i = r.base + x;
-            if (!band->var[i] || kn[x]) continue;
-            for (int c = 0; c < C; ++c) {
-                const float g = init[x * C + c];
-                if (!std::isfinite(g)) continue;  // initial_partial: keeps the fill under it
-                band->tmp[static_cast<std::size_t>(i) * C + c] =
-                    std::clamp(g, comp.lo[c], comp.hi[c]);
-            }
+    ForStoredPixels(*band, comp, in.image->cols, in.image->rows, [&](int y, int x, int i) {
+        if (!band->var[i] || (*in.known)(y, x)) return;
+        const float* init = in.initial->ptr<float>(y);
+        for (int c = 0; c < C; ++c) {
+            const float g = init[x * C + c];
+            if (!std::isfinite(g)) continue;  // initial_partial: keeps the fill under it
+            band->tmp[static_cast<std::size_t>(i) * C + c] = std::clamp(g, comp.lo[c], comp.hi[c]);
         }
-    }
+    });
 }
 
 }  // namespace
@@ -173,6 +216,7 @@ void Band::Clear() {
     size = 0;
     components.clear();
     rows.clear();
+    pieces.clear();
     dual.clear();
     primal.clear();
     tmp.clear();
@@ -212,21 +256,29 @@ bool AppendComponent(const BandInputs& in,
     };
 
     // Box of the known values among the 8 neighbours of the variables (and of the known
-    // variables themselves, with a data term); a constant box needs no band at all.
+    // variables themselves, with a data term); a constant box needs no band at all. The runs
+    // of variables of each row are collected on the way.
     BandComponent comp;
     comp.label = label;
     for (int c = 0; c < C; ++c) {
         comp.lo[c] = std::numeric_limits<float>::infinity();
         comp.hi[c] = -std::numeric_limits<float>::infinity();
     }
-    std::vector<Interval>& var_rows = band->var_rows;
-    var_rows.assign(bbox.height, Interval());
+    std::vector<Interval>& runs = band->runs;
+    std::vector<int>& run_rows = band->run_rows;
+    runs.clear();
+    run_rows.assign(bbox.height + 1, 0);
     for (int y = vy0; y <= vy1; ++y) {
         const int* lab = labels[y];
-        Interval& iv = var_rows[y - vy0];
+        run_rows[y - vy0] = static_cast<int>(runs.size());
+        int open = -1;
         for (int x = bbox.x; x < bbox.x + bbox.width; ++x) {
-            if (lab[x] != label) continue;
-            iv.Add(x, x);
+            if (lab[x] != label) {
+                if (open >= 0) runs.push_back(Interval{open, x - 1});
+                open = -1;
+                continue;
+            }
+            if (open < 0) open = x;
             ++comp.num_variables;
             for (int yy = std::max(y - 1, 0); yy <= std::min(y + 1, H - 1); ++yy) {
                 const std::uint8_t* kn = known[yy];
@@ -240,7 +292,9 @@ bool AppendComponent(const BandInputs& in,
                 }
             }
         }
+        if (open >= 0) runs.push_back(Interval{open, bbox.x + bbox.width - 1});
     }
+    run_rows[bbox.height] = static_cast<int>(runs.size());
     bool is_constant = true;
     for (int c = 0; c < C; ++c) {
         if (!(comp.lo[c] <= comp.hi[c])) comp.lo[c] = comp.hi[c] = 0.f;  // no known neighbour
@@ -249,17 +303,34 @@ bool AppendComponent(const BandInputs& in,
     }
     if (is_constant) return false;
 
-    auto vars = [&](int y) { return (y < vy0 || y > vy1) ? Interval() : var_rows[y - vy0]; };
-    // Nodes touching a variable of row y: (y, x - 1), (y, x) and (y - 1, x).
-    auto nodes = [&](int y) {
-        Interval iv;
-        if (y < 0 || y >= H) return iv;
-        const Interval a = vars(y), b = vars(y + 1);
-        if (!a.empty()) iv.Add(std::max(a.lo - 1, 0), a.hi);
-        if (!b.empty()) iv.Add(b.lo, b.hi);
-        return iv;
+    // The pixels row y stores: its nodes and the pixel right of each (the x difference reads
+    // u(x + 1)), its variables and the pixel left of each (the divergence reads p(x - 1)), the
+    // nodes of the row above (their y difference reads u(y, x)) and the variables of the row
+    // below (their divergence reads p(y, x)). Node (y, x) touches the variables (y, x), (y, x + 1)
+    // and (y + 1, x). Stored pixels at most kMergeGap apart make one piece, as the kernels' spans
+    // do, so that a span never leaves its piece. They are marked on a row of flags over the
+    // box's columns and one on either side (padding: columns -1 and width may be stored).
+    std::vector<std::uint8_t>& cover = band->cover;
+    const int cx0 = bbox.x - 1, cw = bbox.width + 2;
+    cover.assign(cw, 0);
+    const auto mark = [&](int lo, int hi) {
+        std::fill(cover.begin() + (lo - cx0), cover.begin() + (hi - cx0 + 1), std::uint8_t{1});
     };
-
+    const auto add_vars = [&](int y, int dlo, int dhi) {
+        if (y < vy0 || y > vy1) return;
+        for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
+            mark(runs[j].lo + dlo, runs[j].hi + dhi);
+        }
+    };
+    const auto add_nodes = [&](int y, int dhi) {
+        if (y < 0 || y >= H) return;
+        if (y >= vy0 && y <= vy1) {
+            for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
+                mark(std::max(runs[j].lo - 1, 0), runs[j].hi + dhi);
+            }
+        }
+        add_vars(y + 1, 0, dhi);
+    };
     const int nrows = bbox.height + 2;
     comp.row_begin = static_cast<int>(band->rows.size());
     comp.row_end = comp.row_begin + nrows;
@@ -267,29 +338,42 @@ bool AppendComponent(const BandInputs& in,
     int size = band->size;
     for (int k = 0; k < nrows; ++k) {
         const int y = vy0 - 1 + k;
-        const Interval nd = nodes(y), pr = vars(y);
-        Interval st;
-        if (!nd.empty()) st.Add(nd.lo, nd.hi + 1);  // reads u(x + 1)
-        if (!pr.empty()) st.Add(pr.lo - 1, pr.hi);  // reads p(x - 1)
-        st.Add(nodes(y - 1));                       // the row above reads u(y, x)
-        st.Add(vars(y + 1));                        // the row below reads p(y, x)
+        add_nodes(y, 1);
+        add_vars(y, -1, 0);
+        add_nodes(y - 1, 0);
+        add_vars(y + 1, 0, 0);
         SpanRow r;
         r.y = y;
-        r.x0 = st.lo;
-        r.x1 = st.hi + 1;
-        r.base = size - st.lo;
-        r.dual_x0 = nd.empty() ? 0 : nd.lo;
-        r.dual_x1 = nd.empty() ? 0 : nd.hi + 1;
-        r.primal_x0 = pr.empty() ? 0 : pr.lo;
-        r.primal_x1 = pr.empty() ? 0 : pr.hi + 1;
+        r.piece_begin = static_cast<int>(band->pieces.size());
+        for (int j = 0; j < cw;) {
+            if (!cover[j]) {
+                ++j;
+                continue;
+            }
+            const int lo = j;
+            int hi = j;  // last marked column of the piece (flag index)
+            for (int gap = 0; j < cw && gap <= kMergeGap; ++j) {
+                if (cover[j]) {
+                    hi = j;
+                    gap = 0;
+                    cover[j] = 0;
+                } else {
+                    ++gap;
+                }
+            }
+            j = hi + 1;
+            // kSlack slots of slack after the piece: a span rounded up over them reads u at
+            // i + 1 here and, as this piece holds the nodes above the next row's variables and
+            // the pixels below the previous row's nodes, u at i + down and p at i + up inside
+            // the neighbouring rows' slack. Slack stays zero: no radius, no tau.
+            band->pieces.push_back(RowPiece{cx0 + lo, cx0 + hi + 1, size - (cx0 + lo)});
+            size += hi + 1 - lo + kSlack;
+        }
+        r.piece_end = static_cast<int>(band->pieces.size());
         band->rows.push_back(r);
-        // kLanes - 1 slots of slack after the row: a span rounded up over them reads u at
-        // i + 1 here and, as this row holds the nodes above the next row's variables and the
-        // pixels below the previous row's nodes, u at i + down and p at i + up inside the
-        // neighbouring rows' slack. Slack stays zero: no radius, no tau.
-        size += r.x1 - r.x0 + kSlack;
     }
     band->size = size;
+    comp.storage_begin = first;
     comp.stored = size - first;
     const std::size_t n = static_cast<std::size_t>(size);
     Grow(&band->tmp, n * C, 0.f);
@@ -302,64 +386,67 @@ bool AppendComponent(const BandInputs& in,
     Grow(&band->edge, n, std::uint8_t{0});
 
     // Values, variables, edges, radii.
-    for (int k = comp.row_begin; k < comp.row_end; ++k) {
-        const SpanRow& r = band->rows[k];
-        const int y = r.y;
-        if (y < 0 || y >= H) continue;  // padding: zeros
-        const float* img = image.ptr<float>(y);
-        const float* wrow = has_w ? (*in.weights)[y] : nullptr;
-        const std::uint8_t* kn = known[y];
-        const int* lab = labels[y];
-        for (int x = std::max(r.x0, 0); x < std::min(r.x1, W); ++x) {
-            const std::size_t i = static_cast<std::size_t>(r.base + x);
-            if (kn[x]) {
-                for (int c = 0; c < C; ++c)
-                    band->tmp[i * C + c] = band->f[i * C + c] = img[x * C + c];
-            }
-            const bool v = lab[x] == label;
-            band->var[i] = v;
-            if (v && kn[x] && in.data_term) band->lambda[i] = 1.f;
-            band->edge[i] = static_cast<std::uint8_t>((x + 1 < W ? 1 : 0) | (y + 1 < H ? 2 : 0));
-            if (x >= r.dual_x0 && x < r.dual_x1 && (v || is_var(y, x + 1) || is_var(y + 1, x))) {
-                band->radius[i] = wrow ? wrow[x] : 1.f;
-            }
+    ForStoredPixels(*band, comp, W, H, [&](int y, int x, int ii) {
+        const std::size_t i = static_cast<std::size_t>(ii);
+        if (known(y, x)) {
+            const float* img = image.ptr<float>(y);
+            for (int c = 0; c < C; ++c) band->tmp[i * C + c] = band->f[i * C + c] = img[x * C + c];
         }
-    }
+        const bool v = labels(y, x) == label;
+        band->var[i] = v;
+        if (v && known(y, x) && in.data_term) band->lambda[i] = 1.f;
+        band->edge[i] = static_cast<std::uint8_t>((x + 1 < W ? 1 : 0) | (y + 1 < H ? 2 : 0));
+        if (v || is_var(y, x + 1) || is_var(y + 1, x)) {
+            band->radius[i] = has_w ? (*in.weights)(y, x) : 1.f;
+        }
+    });
 
     // Unit steps: sx, sy hold g / n_var (preconditioned) or 1, shrink the factor k of
-    // shrink = 1 / (1 + k alpha / s), tau 1 / sum of g (preconditioned) or 1.
+    // shrink = 1 / (1 + k alpha / s), tau 1 / sum of g (preconditioned) or 1. The pixel below
+    // an active node and the node above a variable are stored (see the pieces above).
     for (int k = comp.row_begin; k + 1 < comp.row_end; ++k) {
         const SpanRow& r = band->rows[k];
         const int y = r.y;
-        const int down = band->rows[k + 1].base - r.base;
-        for (int x = r.dual_x0; x < r.dual_x1; ++x) {
-            const int i = r.base + x;
-            const float g = band->radius[i];
-            if (g <= 0.f) continue;
-            const bool ex = (band->edge[i] & 1) != 0, ey = (band->edge[i] & 2) != 0;
-            const int vx = ex ? int(band->var[i]) + int(band->var[i + 1]) : 0;
-            const int vy = ey ? int(band->var[i]) + int(band->var[i + down]) : 0;
-            const int nv = std::max(std::max(vx, vy), 1);
-            const float s = in.preconditioned ? g / static_cast<float>(nv) : 1.f;
-            band->sx[i] = ex ? s : 0.f;
-            band->sy[i] = ey ? s : 0.f;
-            band->shrink[i] = in.preconditioned ? 1.f / static_cast<float>(nv) : 1.f / g;
+        if (y < 0 || y >= H) continue;  // padding outside the image: no node, no variable
+        PieceCursor below(*band, band->rows[k + 1]);
+        for (int p = r.piece_begin; p < r.piece_end; ++p) {
+            const RowPiece& pc = band->pieces[p];
+            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
+                const int i = pc.base + x;
+                const float g = band->radius[i];
+                if (g <= 0.f) continue;
+                const bool ex = (band->edge[i] & 1) != 0, ey = (band->edge[i] & 2) != 0;
+                const RowPiece* b = ey ? below.At(x) : nullptr;
+                const int vx = ex ? int(band->var[i]) + int(band->var[i + 1]) : 0;
+                const int vy = b ? int(band->var[i]) + int(band->var[b->base + x]) : 0;
+                const int nv = std::max(std::max(vx, vy), 1);
+                const float s = in.preconditioned ? g / static_cast<float>(nv) : 1.f;
+                band->sx[i] = ex ? s : 0.f;
+                band->sy[i] = ey ? s : 0.f;
+                band->shrink[i] = in.preconditioned ? 1.f / static_cast<float>(nv) : 1.f / g;
+            }
         }
         if (k == comp.row_begin) continue;  // the padding row above has no variable
-        const int up = band->rows[k - 1].base - r.base;
-        for (int x = r.primal_x0; x < r.primal_x1; ++x) {
-            const int i = r.base + x;
-            if (!band->var[i]) continue;
-            if (in.preconditioned) {
-                const std::uint8_t e = band->edge[i];
-                float colsum = 0.f;
-                if (e & 1) colsum += band->radius[i];
-                if (e & 2) colsum += band->radius[i];
-                if (x > 0) colsum += band->radius[i - 1];
-                if (y > 0) colsum += band->radius[i + up];
-                band->tau[i] = colsum > 0.f ? 1.f / colsum : 0.f;
-            } else {
-                band->tau[i] = 1.f;
+        PieceCursor above(*band, band->rows[k - 1]);
+        for (int p = r.piece_begin; p < r.piece_end; ++p) {
+            const RowPiece& pc = band->pieces[p];
+            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
+                const int i = pc.base + x;
+                if (!band->var[i]) continue;
+                if (in.preconditioned) {
+                    const std::uint8_t e = band->edge[i];
+                    float colsum = 0.f;
+                    if (e & 1) colsum += band->radius[i];
+                    if (e & 2) colsum += band->radius[i];
+                    if (x > 0) colsum += band->radius[i - 1];
+                    if (y > 0) {
+                        const RowPiece* a = above.At(x);
+                        if (a) colsum += band->radius[a->base + x];
+                    }
+                    band->tau[i] = colsum > 0.f ? 1.f / colsum : 0.f;
+                } else {
+                    band->tau[i] = 1.f;
+                }
             }
         }
     }
@@ -413,9 +500,8 @@ void Finalize(float step_scale,
         const float sig = (pre ? 1.f : sigma0) / s;
         const float ts = (pre ? 1.f : tau0) * s;
         const float ka = (pre ? 1.f : sigma0) * huber_alpha / s;
-        const int i0 = band->rows[comp.row_begin].base + band->rows[comp.row_begin].x0;
-        const SpanRow& last = band->rows[comp.row_end - 1];
-        const int i1 = last.base + last.x1;
+        const int i0 = comp.storage_begin;
+        const int i1 = static_cast<int>(comp.storage_begin + comp.stored);
         for (int i = i0; i < i1; ++i) {
             band->sx[i] *= sig;
             band->sy[i] *= sig;
@@ -430,51 +516,67 @@ void Finalize(float step_scale,
                 }
             }
         }
-        // The kernels iterate only runs of active nodes and of variables: a row of a ring or of
-        // a large component spans much more than its variables. Runs at most kMergeGap apart
+        // The kernels iterate only runs of active nodes and of variables: a piece holds more
+        // than its variables (their rings, and gaps up to kMergeGap). Runs at most kMergeGap apart
         // are merged (inactive nodes keep p = 0: zero radius; fixed pixels keep their value:
         // zero tau), and each span is rounded up to whole vectors over the row's inactive
         // nodes, fixed pixels and slack, so no scalar remainder loop runs.
-        // Runs of members of [begin, end) at most kMergeGap apart, each rounded up to whole
-        // vectors but not past cap.
-        const auto runs = [](int begin, int end, int cap, auto&& member, auto&& emit) {
-            int open = -1, last = -1;
-            const auto close = [&] {
+        // Runs of members of piece pc at most kMergeGap apart whose neighbours in the row
+        // `next` (below or above) lie in one piece of it, each rounded up to whole vectors but
+        // not past cap nor into the next run. emit(i0, i1, offset to the neighbour row).
+        const auto runs = [&](const RowPiece& pc, const SpanRow& next, int cap, auto&& member,
+                              auto&& emit) {
+            PieceCursor other(*band, next);
+            int open = -1, last = -1, off = 0;
+            const auto close = [&](int limit) {
                 const int rounded = open + (last + 1 - open + kLanes - 1) / kLanes * kLanes;
-                emit(open, std::min(rounded, cap));
+                emit(open, std::min(rounded, limit), off);
             };
-            for (int i = begin; i < end; ++i) {
+            for (int x = pc.x0; x < pc.x1; ++x) {
+                const int i = pc.base + x;
                 if (!member(i)) continue;
-                if (open >= 0 && i - last > kMergeGap + 1) {
-                    close();
+                const RowPiece* q = other.At(x);
+                // Every member's neighbour is stored; a member without one would read outside
+                // the band, so it cannot be: it ends the run and starts none.
+                const int o = q ? q->base - pc.base : 0;
+                if (open >= 0 && (i - last > kMergeGap + 1 || o != off || !q)) {
+                    close(std::min(cap, i));
                     open = -1;
                 }
-                if (open < 0) open = i;
+                if (!q) continue;
+                if (open < 0) {
+                    open = i;
+                    off = o;
+                }
                 last = i;
             }
-            if (open >= 0) close();
+            if (open >= 0) close(cap);
         };
         for (int k = comp.row_begin; k < comp.row_end; ++k) {
             band->row_dual[k] = static_cast<int>(band->dual.size());
             band->row_primal[k] = static_cast<int>(band->primal.size());
             if (k + 1 == comp.row_end) break;  // the padding row below: no node, no variable
             const SpanRow& r = band->rows[k];
-            const int down = band->rows[k + 1].base - r.base;
-            const int stored_end = r.base + r.x1 + kSlack;
-            runs(
-                r.base + r.dual_x0, r.base + r.dual_x1, stored_end - 1,  // nodes read u at i + 1
-                [&](int i) { return band->radius[i] > 0.f; },
-                [&](int i0, int i1) {
-                    band->dual.push_back({i0, i1, down});
-                });
+            for (int p = r.piece_begin; p < r.piece_end; ++p) {
+                const RowPiece& pc = band->pieces[p];
+                const int stored_end = pc.base + pc.x1 + kSlack;
+                runs(
+                    pc, band->rows[k + 1], stored_end - 1,  // nodes read u at i + 1
+                    [&](int i) { return band->radius[i] > 0.f; },
+                    [&](int i0, int i1, int down) {
+                        band->dual.push_back({i0, i1, down});
+                    });
+            }
             if (k == comp.row_begin) continue;
-            const int up = band->rows[k - 1].base - r.base;
-            runs(
-                r.base + r.primal_x0, r.base + r.primal_x1, stored_end,
-                [&](int i) { return band->var[i] != 0; },
-                [&](int i0, int i1) {
-                    band->primal.push_back({i0, i1, up, static_cast<int>(ci)});
-                });
+            for (int p = r.piece_begin; p < r.piece_end; ++p) {
+                const RowPiece& pc = band->pieces[p];
+                const int stored_end = pc.base + pc.x1 + kSlack;
+                runs(
+                    pc, band->rows[k - 1], stored_end, [&](int i) { return band->var[i] != 0; },
+                    [&](int i0, int i1, int up) {
+                        band->primal.push_back({i0, i1, up, static_cast<int>(ci)});
+                    });
+            }
         }
     }
     band->row_dual.back() = static_cast<int>(band->dual.size());
@@ -489,14 +591,12 @@ void Finalize(float step_scale,
 void WriteBack(const Band& band, cv::Mat* out) {
     const std::size_t n = static_cast<std::size_t>(band.size);
     const int C = band.channels;
-    for (const SpanRow& r : band.rows) {
-        if (r.primal_x0 >= r.primal_x1) continue;
-        float* row = out->ptr<float>(r.y);
-        for (int x = r.primal_x0; x < r.primal_x1; ++x) {
-            const int i = r.base + x;
-            if (!band.var[i]) continue;
+    for (const BandComponent& comp : band.components) {
+        ForStoredPixels(band, comp, out->cols, out->rows, [&](int y, int x, int i) {
+            if (!band.var[i]) return;
+            float* row = out->ptr<float>(y);
             for (int c = 0; c < C; ++c) row[x * C + c] = band.u[c * n + i];
-        }
+        });
     }
 }
 

@@ -4,20 +4,22 @@
 /// structure-of-arrays storage (DESIGN-NOTES "TV inpainting").
 ///
 /// A Band holds one or more whole components (a batch: small components share one storage so
-/// that one pass iterates them all). Row k of a component covers image row rows[k].y; pixel
-/// (y, x) of that row is stored at index rows[k].base + x, so the right neighbour is i + 1 and
-/// the pixel below is i + (base of the next row - base): every inner loop runs over contiguous
-/// memory with one constant offset per span and vectorizes. Each component has a padding row
-/// above and below and a padding column on each side of every row; padding is read but never
-/// updated, padding outside the image holds 0 and has zero dual steps, which realises the
-/// Neumann boundary of the forward-difference gradient (and the zero flux of its adjoint, the
-/// backward-difference divergence).
+/// that one pass iterates them all). Row k of a component covers image row rows[k].y and is
+/// stored as pieces: runs of columns that its own steps and those of the rows next to it read
+/// (runs at most kMergeGap apart merged). Pixel (y, x) of piece P is stored at index P.base + x,
+/// so the right neighbour is i + 1, and a span of the kernels (inside one piece, its vertical
+/// neighbours inside one piece of the next row) has one constant offset to the row below or
+/// above: every inner loop runs over contiguous memory and vectorizes. A row of a component
+/// that spans the image thus stores its holes and their rings, not the whole width between
+/// them. Each component has a padding row above and below and a padding column on each side
+/// of every piece; padding is read but never updated, padding outside the image holds 0 and
+/// has zero dual steps, which realises the Neumann boundary of the forward-difference gradient
+/// (and the zero flux of its adjoint, the backward-difference divergence).
 ///
 /// Dual node i (the forward-difference gradient at pixel i) is active when it touches a
 /// variable; inactive nodes have radius 0, so their dual stays 0 and they contribute nothing.
-/// A stored row of a ring-shaped or large component covers much more than its variables (the
-/// inside of the ring), so the kernels' span lists hold only the runs of active nodes and of
-/// variables, runs at most kMergeGap apart merged and each span rounded up to whole vectors.
+/// The kernels' span lists hold only the runs of active nodes and of variables, runs at most
+/// kMergeGap apart merged and each span rounded up to whole vectors.
 /// The inactive nodes and fixed pixels a span takes in are left as they are: zero radius keeps
 /// p = 0, zero tau keeps u (the primal step never clamps a fixed pixel into the box).
 
@@ -50,14 +52,17 @@ struct ColumnInterval {
     void Add(const ColumnInterval& o) { Add(o.lo, o.hi); }
 };
 
-/// One stored row of a component. Image x in [x0, x1) is stored at base + x.
+/// A stored run of a row: image columns [x0, x1) (may reach -1 and width: padding) at storage
+/// base + x (base possibly negative); kSlack slots of slack follow at base + x1.
+struct RowPiece {
+    int x0 = 0, x1 = 0;
+    int base = 0;
+};
+
+/// One stored row of a component: its pieces, in increasing columns.
 struct SpanRow {
-    int y = 0;                         // image row (may be -1 or height: padding)
-    int x0 = 0, x1 = 0;                // stored image columns (may reach -1 and width: padding);
-                                       // kSlack slots of slack follow at base + x1
-    int base = 0;                      // storage index of (y, 0), possibly negative
-    int dual_x0 = 0, dual_x1 = 0;      // nodes iterated by the dual step
-    int primal_x0 = 0, primal_x1 = 0;  // pixels iterated by the primal step (all variables)
+    int y = 0;                           // image row (may be -1 or height: padding)
+    int piece_begin = 0, piece_end = 0;  // into Band::pieces
 };
 
 /// Contiguous storage ranges the kernels iterate, with the vertical neighbour offset.
@@ -74,6 +79,7 @@ struct BandComponent {
     int label = 0;
     int row_begin = 0, row_end = 0;  // its rows in Band::rows, padding rows included
     int num_variables = 0;
+    int storage_begin = 0;                               // its first storage index
     std::int64_t stored = 0;                             // stored pixels
     float lo[kMaxChannels] = {}, hi[kMaxChannels] = {};  // box of the known values it sees
                                                          // (the maximum principle)
@@ -102,6 +108,7 @@ struct Band {
     int size = 0;  // stored pixels
     std::vector<BandComponent> components;
     std::vector<SpanRow> rows;
+    std::vector<RowPiece> pieces;
     std::vector<DualSpan> dual;
     std::vector<PrimalSpan> primal;
     // Row k's spans are dual[row_dual[k], row_dual[k + 1]) and primal[row_primal[k],
@@ -122,7 +129,9 @@ struct Band {
     std::vector<std::uint8_t> edge;  // bit 0: the x difference exists (x + 1 < width),
                                      // bit 1: the y difference exists (y + 1 < height)
     // Scratch.
-    std::vector<ColumnInterval> var_rows;
+    std::vector<ColumnInterval> runs;  // variable runs of the component being appended
+    std::vector<int> run_rows;         // its rows' first runs (one entry per row, plus one)
+    std::vector<std::uint8_t> cover;   // the pixels a row stores, before they make pieces
     std::vector<float> tmp;  // interleaved values while appending
     std::vector<double> dual_energy, dual_gap, primal_energy, primal_gap;  // per span
     std::vector<float> span_change;

@@ -10,6 +10,7 @@
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <random>
+#include <set>
 
 #include "dibr/edge_weights.h"
 #include "dibr/internal/band.h"
@@ -260,10 +261,10 @@ TEST(TvInpaint, NarrowBandEqualsFullImageOracle) {
     }
 }
 
-// A ring stores the whole inside of its rows (one span per row) but must iterate only its
-// variables and the nodes that touch them (spans merged over at most kMergeGap others and
-// rounded up to whole vectors), and still equal the oracle (the inside is known, with values
-// far outside the ring's box, and must never be touched).
+// A ring's rows through its inside are stored as two pieces (the inside is wider than
+// kMergeGap), it iterates only its variables and the nodes that touch them (spans merged over
+// at most kMergeGap others and rounded up to whole vectors), and it equals the oracle (the
+// inside is known, with values far outside the ring's box, and must never be touched).
 TEST(TvInpaint, RingIteratesOnlyItsBandAndEqualsFullImageOracle) {
     std::mt19937 rng(7);
     cv::Mat1f f = RandomImage(40, 36, &rng);
@@ -306,7 +307,21 @@ TEST(TvInpaint, RingIteratesOnlyItsBandAndEqualsFullImageOracle) {
     // The iterated pixels are a small multiple of the ring's, far fewer than the rows hold.
     EXPECT_LT(primal, 3 * comps.areas[0]);
     EXPECT_LT(dual, 3 * comps.areas[0]) << "stored " << band.size;
-    EXPECT_GT(band.size, 2 * comps.areas[0]);  // the storage does hold the inside
+    // The storage holds the ring and its neighbours, not the inside: the middle row has two
+    // pieces, far apart, and every variable is stored once.
+    const auto& mid = band.rows[static_cast<std::size_t>(18 - comps.boxes[0].y + 1)];
+    ASSERT_EQ(mid.y, 18);
+    ASSERT_EQ(mid.piece_end - mid.piece_begin, 2);
+    EXPECT_GT(band.pieces[mid.piece_begin + 1].x0 - band.pieces[mid.piece_begin].x1,
+              dibr_internal::kMergeGap);
+    std::int64_t stored = 0, extent = 0;
+    for (const auto& r : band.rows) {
+        for (int p = r.piece_begin; p < r.piece_end; ++p) {
+            stored += band.pieces[p].x1 - band.pieces[p].x0;
+        }
+        extent += band.pieces[r.piece_end - 1].x1 - band.pieces[r.piece_begin].x0;
+    }
+    EXPECT_LT(stored, extent - 100) << "the middle rows without their inside";
 
     testing::ReferenceTvProblem pr;
     pr.f = {f};
@@ -328,6 +343,62 @@ TEST(TvInpaint, RingIteratesOnlyItsBandAndEqualsFullImageOracle) {
             }
         }
     }
+}
+
+// A comb: a bar along the top joins teeth far apart, so the rows below it hold one piece per
+// tooth, and the bar's row spans hold nodes whose pixels below lie in different pieces (each
+// span has its own offset to the row below). Weighted Huber result equals the oracle, every
+// variable is iterated once, and the storage is a fraction of the rows' whole width.
+TEST(TvInpaint, RowsOfFarApartHolesAreStoredAsPiecesAndEqualTheOracle) {
+    std::mt19937 rng(31);
+    const cv::Mat1f f = RandomImage(120, 26, &rng);
+    cv::Mat1b hole = cv::Mat1b::zeros(f.size());
+    hole(cv::Rect(3, 4, 112, 2)).setTo(255);  // the bar, touching no border
+    for (int x : {4, 31, 60, 89, 113}) {
+        hole(cv::Rect(x, 6, 2, 12)).setTo(255);     // a tooth
+        cv::circle(hole, {x + 1, 19}, 2, 255, -1);  // a blob at its end
+    }
+    hole.col(119).rowRange(8, 16).setTo(255);  // a separate hole on the right border
+    const cv::Mat1b known = hole == 0;
+    cv::Mat1f g(f.size());
+    std::uniform_real_distribution<float> ug(0.2f, 1.f);
+    for (float& v : g) v = ug(rng);
+
+    dibr_internal::Components comps;
+    const dibr_internal::Band band = MakeBand(f, known, &comps);
+    ASSERT_EQ(comps.boxes.size(), 2u);
+    const std::size_t tooth_row = static_cast<std::size_t>(12 - comps.boxes[0].y + 1);
+    ASSERT_EQ(band.rows[tooth_row].y, 12);
+    EXPECT_EQ(band.rows[tooth_row].piece_end - band.rows[tooth_row].piece_begin, 5);
+    std::vector<int> visits(band.size, 0);
+    std::int64_t covered = 0;
+    std::set<int> downs;
+    for (const auto& sp : band.primal) {
+        for (int i = sp.i0; i < sp.i1; ++i) covered += band.var[i] && ++visits[i] == 1;
+    }
+    for (const auto& sp : band.dual) downs.insert(sp.down);
+    EXPECT_EQ(covered, comps.areas[0] + comps.areas[1]);
+    EXPECT_EQ(*std::max_element(visits.begin(), visits.end()), 1);
+    EXPECT_GT(downs.size(), 10u) << "spans with their own offsets to the row below";
+    std::int64_t stored = 0;
+    for (const auto& p : band.pieces) stored += p.x1 - p.x0;
+    EXPECT_LT(stored, f.rows * f.cols / 3) << "stored, against the rows' width";
+
+    testing::ReferenceTvProblem pr;
+    pr.f = {f};
+    pr.known = known;
+    pr.g = g;
+    pr.alpha = 0.05f;
+    const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 50000, 0.35f, 0.35f)[0];
+    TvInpaintOptions o = Tight(pr.alpha);
+    o.gap_tolerance = 3e-5f;
+    o.max_iterations = 50000;
+    o.parallel_min_pixels = 64;  // the row-chunked sweep too
+    TvInpainter tv(o);
+    const TvInpaintResult r = tv.Inpaint(f, known, g);
+    EXPECT_TRUE(r.converged) << "relative gap " << r.relative_gap << " after " << r.iterations;
+    EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
+    EXPECT_EQ(r.band_pixels, band.size);
 }
 
 TEST(TvInpaint, ColourCoupledChannelsEqualFullImageOracle) {
