@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -634,8 +635,8 @@ void ValidateInputs(const cv::Mat& image,
                       "TvInpainter: weights are " << weights.cols << "x" << weights.rows
                                                   << ", image " << image.cols << "x" << image.rows);
     const int C = image.channels();
-    std::int64_t nh = 0;
-    for (int y = 0; y < image.rows; ++y) {
+    // Row y's unknown pixels; throws naming the first invalid value of the row, if any.
+    const auto check_row = [&](int y, bool report) {
         const float* v = image.ptr<float>(y);
         const std::uint8_t* k = known[y];
         bool ok = true;
@@ -647,8 +648,7 @@ void ValidateInputs(const cv::Mat& image,
                 ok &= (k[x] == 0) | ((s - s) == 0.f);  // s - s is NaN for NaN and inf
             }
         }
-        nh += unknown;
-        if (!ok) {
+        if (!ok && report) {
             for (int x = 0; x < image.cols; ++x) {
                 for (int c = 0; c < C; ++c) {
                     VANTAGE_CHECK_ARG(k[x] == 0 || std::isfinite(v[x * C + c]),
@@ -662,7 +662,7 @@ void ValidateInputs(const cv::Mat& image,
             const float* w = weights[y];
             bool wok = true;
             for (int x = 0; x < image.cols; ++x) wok &= w[x] >= 0.f && w[x] <= FLT_MAX;
-            if (!wok) {
+            if (!wok && report) {
                 for (int x = 0; x < image.cols; ++x) {
                     VANTAGE_CHECK_ARG(
                         w[x] >= 0.f && w[x] <= FLT_MAX,
@@ -670,8 +670,36 @@ void ValidateInputs(const cv::Mat& image,
                                                      << "; weights must be finite and >= 0");
                 }
             }
+            ok = ok && wok;
         }
-    }
+        return ok ? unknown : -1;
+    };
+    // Rows in parallel; the first invalid row, if any, is checked again to report its first
+    // invalid value, as a sequential scan would.
+    struct Count {
+        std::int64_t holes = 0;
+        int first_bad = std::numeric_limits<int>::max();
+    };
+    const Count n = tbb::parallel_reduce(
+        tbb::blocked_range<int>(0, image.rows, 16), Count(),
+        [&](const tbb::blocked_range<int>& r, Count acc) {
+            for (int y = r.begin(); y != r.end(); ++y) {
+                const int u = check_row(y, false);
+                if (u < 0) {
+                    acc.first_bad = std::min(acc.first_bad, y);
+                } else {
+                    acc.holes += u;
+                }
+            }
+            return acc;
+        },
+        [](Count a, const Count& b) {
+            a.holes += b.holes;
+            a.first_bad = std::min(a.first_bad, b.first_bad);
+            return a;
+        });
+    if (n.first_bad < image.rows) check_row(n.first_bad, true);
+    const std::int64_t nh = n.holes;
     *holes = nh;
     *knowns = static_cast<std::int64_t>(image.total()) - nh;
 }
@@ -988,7 +1016,8 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
 TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::Mat1f& weights) {
     VANTAGE_CHECK_ARG(!depth_m.empty(), "TvInpainter::RestoreDepth: empty depth image");
     cv::Mat1b known(depth_m.size());
-    for (int y = 0; y < depth_m.rows; ++y) {
+    // The mask row by row in parallel; the first row holding NaN or inf names its first one.
+    const auto mask_row = [&](int y) {
         const float* d = depth_m[y];
         std::uint8_t* k = known[y];
         bool ok = true;
@@ -996,13 +1025,25 @@ TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::M
             ok &= (d[x] - d[x]) == 0.f;
             k[x] = d[x] > 0.f ? 255 : 0;
         }
-        if (!ok) {
-            for (int x = 0; x < depth_m.cols; ++x) {
-                VANTAGE_CHECK_ARG(std::isfinite(d[x]), "TvInpainter::RestoreDepth: depth at (u="
-                                                           << x << ", v=" << y << ") is " << d[x]
-                                                           << "; NaN and inf are never "
-                                                              "stored (0 = invalid)");
+        return ok;
+    };
+    const int first_bad = tbb::parallel_reduce(
+        tbb::blocked_range<int>(0, depth_m.rows, 16), std::numeric_limits<int>::max(),
+        [&](const tbb::blocked_range<int>& r, int bad) {
+            for (int y = r.begin(); y != r.end(); ++y) {
+                if (!mask_row(y)) bad = std::min(bad, y);
             }
+            return bad;
+        },
+        [](int a, int b) { return std::min(a, b); });
+    if (first_bad < depth_m.rows) {
+        const float* d = depth_m[first_bad];
+        for (int x = 0; x < depth_m.cols; ++x) {
+            VANTAGE_CHECK_ARG(std::isfinite(d[x]), "TvInpainter::RestoreDepth: depth at (u="
+                                                       << x << ", v=" << first_bad << ") is "
+                                                       << d[x]
+                                                       << "; NaN and inf are never "
+                                                          "stored (0 = invalid)");
         }
     }
     return Inpaint(depth_m, known, weights);

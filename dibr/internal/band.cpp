@@ -280,10 +280,19 @@ bool AppendComponent(const BandInputs& in,
             }
             if (open < 0) open = x;
             ++comp.num_variables;
+        }
+        if (open >= 0) runs.push_back(Interval{open, bbox.x + bbox.width - 1});
+    }
+    run_rows[bbox.height] = static_cast<int>(runs.size());
+    // The 8 neighbours of a run's variables are the rows above, at and below it, one column
+    // wider on either side.
+    for (int y = vy0; y <= vy1; ++y) {
+        for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
+            const int x0 = std::max(runs[j].lo - 1, 0), x1 = std::min(runs[j].hi + 1, W - 1);
             for (int yy = std::max(y - 1, 0); yy <= std::min(y + 1, H - 1); ++yy) {
                 const std::uint8_t* kn = known[yy];
                 const float* img = image.ptr<float>(yy);
-                for (int xx = std::max(x - 1, 0); xx <= std::min(x + 1, W - 1); ++xx) {
+                for (int xx = x0; xx <= x1; ++xx) {
                     if (!kn[xx]) continue;
                     for (int c = 0; c < C; ++c) {
                         comp.lo[c] = std::min(comp.lo[c], img[xx * C + c]);
@@ -292,9 +301,7 @@ bool AppendComponent(const BandInputs& in,
                 }
             }
         }
-        if (open >= 0) runs.push_back(Interval{open, bbox.x + bbox.width - 1});
     }
-    run_rows[bbox.height] = static_cast<int>(runs.size());
     bool is_constant = true;
     for (int c = 0; c < C; ++c) {
         if (!(comp.lo[c] <= comp.hi[c])) comp.lo[c] = comp.hi[c] = 0.f;  // no known neighbour

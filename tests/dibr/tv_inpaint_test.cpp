@@ -740,6 +740,30 @@ TEST(TvInpaint, NanAndInfRejectedWithClearMessage) {
     f(3, 4) = NAN;  // an unknown pixel's value is ignored
     known(3, 4) = 0;
     EXPECT_NO_THROW(tv.Inpaint(f, known));
+
+    // The rows are checked in parallel; the message still names the first invalid value in
+    // row order, whatever the thread that found which row.
+    cv::Mat1f tall(400, 30, 2.f);
+    tall(350, 1) = NAN;
+    tall(37, 20) = -INFINITY;
+    tall(37, 25) = NAN;
+    cv::Mat1f weights(400, 30, 1.f);
+    weights(36, 29) = -1.f;  // an earlier row than any invalid value
+    for (int threads : {1, 2}) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        for (const auto& [call, where] : std::vector<std::pair<int, std::string>>{
+                 {0, "(u=20, v=37)"}, {1, "(u=20, v=37)"}, {2, "weight at (u=29, v=36)"}}) {
+            try {
+                if (call == 0) tv.RestoreDepth(tall);
+                if (call == 1) tv.Inpaint(tall, cv::Mat1b(400, 30, 255));
+                if (call == 2) tv.Inpaint(tall, cv::Mat1b(400, 30, 255), weights);
+                FAIL() << "invalid input accepted";
+            } catch (const InvalidArgument& e) {
+                EXPECT_NE(std::string(e.what()).find(where), std::string::npos)
+                    << threads << " threads: " << e.what();
+            }
+        }
+    }
 }
 
 // A random image with random holes and random weights in [0, 1].
