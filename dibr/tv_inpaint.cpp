@@ -895,41 +895,42 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                       });
 
     // Set-up: the bands of the batches (independent problems: any order, any thread); the
-    // components with a constant boundary are written at once.
+    // components with a constant boundary are written at once. A batch is set up in the first
+    // round, by the thread that then iterates it, so that no thread waits for the set-up of
+    // the largest band before it iterates the others.
     s.runs.resize(nbatch);
-    tbb::parallel_for(tbb::blocked_range<int>(0, nbatch, 1), [&](const tbb::blocked_range<int>& r) {
-        for (int bi = r.begin(); bi != r.end(); ++bi) {
-            Band& b = s.bands[bi];
-            ComponentStats& st = s.batch_stats[bi];
-            BatchRun& run = s.runs[bi];
-            run.st = ComponentStats();
-            run.active = false;
-            b.Clear();
-            for (const int c : s.batches[bi]) {
-                float constant[dibr_internal::kMaxChannels];
-                if (dibr_internal::AppendComponent(in, c + 1, comps.boxes[c], push_pull, &b,
-                                                   constant)) {
-                    continue;
-                }
-                // A constant boundary: the constant has energy 0, the minimum.
-                const cv::Rect& box = comps.boxes[c];
-                for (int y = box.y; y < box.y + box.height; ++y) {
-                    const int* lab = comps.labels[y];
-                    float* out = res.image.ptr<float>(y);
-                    for (int x = box.x; x < box.x + box.width; ++x) {
-                        if (lab[x] != c + 1) continue;
-                        for (int ch = 0; ch < C; ++ch) out[x * C + ch] = constant[ch];
-                    }
-                }
-                ++st.exact;
-                st.variables += comps.areas[c];
+    for (int bi = 0; bi < nbatch; ++bi) s.runs[bi].active = true;
+    const auto set_up = [&](int bi) {
+        Band& b = s.bands[bi];
+        ComponentStats& st = s.batch_stats[bi];
+        BatchRun& run = s.runs[bi];
+        run.st = ComponentStats();
+        run.active = false;
+        b.Clear();
+        for (const int c : s.batches[bi]) {
+            float constant[dibr_internal::kMaxChannels];
+            if (dibr_internal::AppendComponent(in, c + 1, comps.boxes[c], push_pull, &b,
+                                               constant)) {
+                continue;
             }
-            st.converged = true;
-            if (b.components.empty()) continue;
-            WithChannels(C, [&](auto c) { StartBand<decltype(c)::value>(o, &b, &run); });
-            run.active = true;
+            // A constant boundary: the constant has energy 0, the minimum.
+            const cv::Rect& box = comps.boxes[c];
+            for (int y = box.y; y < box.y + box.height; ++y) {
+                const int* lab = comps.labels[y];
+                float* out = res.image.ptr<float>(y);
+                for (int x = box.x; x < box.x + box.width; ++x) {
+                    if (lab[x] != c + 1) continue;
+                    for (int ch = 0; ch < C; ++ch) out[x * C + ch] = constant[ch];
+                }
+            }
+            ++st.exact;
+            st.variables += comps.areas[c];
         }
-    });
+        st.converged = true;
+        if (b.components.empty()) return;
+        WithChannels(C, [&](auto c) { StartBand<decltype(c)::value>(o, &b, &run); });
+        run.active = true;
+    };
 
     // Rounds of kRoundTests stopping tests: every active batch iterates in parallel until it
     // meets a tolerance of its own, reaches max_iterations or ends the round; after a round,
@@ -956,6 +957,8 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                           [&](const tbb::blocked_range<std::size_t>& r) {
                               for (std::size_t j = r.begin(); j != r.end(); ++j) {
                                   const int bi = active[j];
+                                  if (round == 1) set_up(bi);
+                                  if (!s.runs[bi].active) continue;
                                   WithChannels(C, [&](auto c) {
                                       AdvanceBand<decltype(c)::value>(o, last, &s.bands[bi],
                                                                       &s.runs[bi]);
@@ -970,8 +973,8 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         all_within_gap = o.gap_tolerance > 0.f && gap <= o.gap_tolerance * energy;
         for (const int bi : active) {
             BatchRun& run = s.runs[bi];
-            run.active =
-                !all_within_gap && !run.st.converged && run.st.iterations < o.max_iterations;
+            run.active = run.active && !all_within_gap && !run.st.converged &&
+                         run.st.iterations < o.max_iterations;  // (set-up may end it)
         }
     }
 
