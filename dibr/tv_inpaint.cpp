@@ -932,22 +932,25 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         run.active = true;
     };
 
-    // Rounds of kRoundTests stopping tests: every active batch iterates in parallel until it
-    // meets a tolerance of its own, reaches max_iterations or ends the round; after a round,
-    // all stop once the gap summed over every batch meets gap_tolerance against the energy
-    // summed over the call (a batch of little energy need not meet the relative gap alone).
-    // The decision is taken on sums in batch order, so it does not depend on the thread
-    // count. Rounds are long (400 iterations at the default check_every) because each round's
-    // end idles a thread: rounds of 10 tests cost 9% of the 320x180 restore in `vantage bench
-    // dibr`, which stops at the default 400 iterations, rounds of 40 nothing there.
+    // Rounds of about kRoundIterations iterations (whole intervals between stopping tests,
+    // at least one): every active batch iterates in parallel until it meets a tolerance of
+    // its own, reaches max_iterations or ends the round; after a round, all stop once the gap
+    // summed over every batch meets gap_tolerance against the energy summed over the call (a
+    // batch of little energy need not meet the relative gap alone). The decision is taken on
+    // sums in batch order, so it does not depend on the thread count. Rounds are long because
+    // each round's end idles a thread: rounds of 100 iterations cost 9% of the 320x180
+    // restore in `vantage bench dibr`, which stops at the default 400 iterations, rounds of
+    // 400 nothing there.
     double exact_energy = 0;
     for (const ComponentStats& st : s.single_stats) exact_energy += st.energy;
     bool all_within_gap = false;
     std::vector<int> active;
-    constexpr int kRoundTests = 40;
+    constexpr int kRoundIterations = 400;
+    const std::int64_t round_length =
+        std::int64_t{std::max(1, kRoundIterations / o.check_every)} * o.check_every;
     for (int round = 1;; ++round) {
-        const int last = static_cast<int>(std::min<std::int64_t>(
-            std::int64_t{round} * kRoundTests * o.check_every, o.max_iterations));
+        const int last = static_cast<int>(
+            std::min<std::int64_t>(std::int64_t{round} * round_length, o.max_iterations));
         active.clear();
         for (int bi = 0; bi < nbatch; ++bi) {
             if (s.runs[bi].active) active.push_back(bi);

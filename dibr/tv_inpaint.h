@@ -74,7 +74,10 @@ struct TvInpaintOptions {
                                     // >= 0 (0 = off)
     float change_tolerance = 0.f;   // or when max |u^{k+1} - u^k| falls below this, u, >= 0
                                     // (0 = off)
-    int check_every = 10;           // iterations between stopping tests (one extra pass), > 0
+    int check_every = 20;           // iterations between stopping tests (one extra pass; the
+                                    // steps next to a test are plain), > 0. 20 reached the
+                                    // 1e-3 gap in 0.58-0.97x the time of 10 on the eight
+                                    // `vantage bench restore` cases
     TvWarmStart warm_start = TvWarmStart::kPushPull;
     int coarse_min_variables = 512;  // kCoarseToFine: a level is solved from a coarser one only
                                      // if its largest component has at least this many

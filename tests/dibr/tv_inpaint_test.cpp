@@ -513,7 +513,12 @@ TEST(TvInpaint, PatchEnclosedByStrongEdgesFollowsTheShorterCutWithTheWeightFloor
     }
     DepthImage in = gt.clone();
     in.setTo(0.f, hole);
-    TvInpainter tv(Tight(0.f));
+    // The patch's corner pixel is weakly determined by the energy: at a relative gap of 1e-7
+    // it may still be 1.2e-3 m off the minimiser's 1 m, so the test solves to 1e-9.
+    TvInpaintOptions o = Tight(0.f);
+    o.gap_tolerance = 1e-9f;
+    o.max_iterations = 100000;
+    TvInpainter tv(o);
     EdgeWeightOptions floor_on;
     ASSERT_GT(floor_on.min_weight, 0.01f);
     EdgeWeightOptions floor_off = floor_on;
@@ -898,6 +903,7 @@ TEST(TvInpaint, InputWarmStartNanIsPushPullAndAGuessReachesTheOracle) {
     const cv::Mat1b hole = p.pr.known == 0;
     const testing::ReferenceTvProblem& pr = p.pr;
     TvInpaintOptions o = p.Options();
+    o.check_every = 5;  // iteration counts compared to 5, not to the default 20
     const TvInpaintResult pushed = TvInpainter(o).Inpaint(f, pr.known, g);
 
     o.warm_start = TvWarmStart::kInput;
