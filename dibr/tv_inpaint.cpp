@@ -510,7 +510,8 @@ struct BandSolver {
 
 // One-pixel hole (1 channel, hard constraint): E(t) = sum of g h_alpha(|z_k(t)|) over the three
 // nodes that touch the pixel is convex in t; bisection on a monotone selection of E'(t) in the
-// box finds the minimiser to double precision. No iteration of the primal-dual solver needed.
+// box finds the minimiser to the float it is stored as (the bracket stops halving once both
+// of its ends round to one float). No iteration of the primal-dual solver needed.
 float SolveSinglePixel(
     const BandInputs& in, int y, int x, float alpha, float lo, float hi, double* energy) {
     const cv::Mat& f = *in.image;
@@ -550,6 +551,7 @@ float SolveSinglePixel(
     };
     double a = lo, c = hi;
     for (int it = 0; it < 64 && a < c; ++it) {
+        if (static_cast<float>(a) == static_cast<float>(c)) break;
         const double m = 0.5 * (a + c);
         if (m <= a || m >= c) break;
         (deriv(m) > 0 ? c : a) = m;
