@@ -621,6 +621,37 @@ TvInpainter& TvInpainter::operator=(TvInpainter&&) noexcept = default;
 namespace {
 
 // Checks the inputs; returns the number of unknown and known pixels.
+// Sums count(y) over rows [0, rows) in parallel, a row whose count is negative being invalid:
+// the sum over the valid rows and the first invalid row (rows if none), whatever the thread
+// count, so that a caller can report the first invalid value in row order.
+struct RowScan {
+    std::int64_t sum = 0;
+    int first_bad = std::numeric_limits<int>::max();
+};
+template <typename F>
+RowScan ScanRows(int rows, F&& count) {
+    RowScan n = tbb::parallel_reduce(
+        tbb::blocked_range<int>(0, rows, 16), RowScan(),
+        [&](const tbb::blocked_range<int>& r, RowScan acc) {
+            for (int y = r.begin(); y != r.end(); ++y) {
+                const int c = count(y);
+                if (c < 0) {
+                    acc.first_bad = std::min(acc.first_bad, y);
+                } else {
+                    acc.sum += c;
+                }
+            }
+            return acc;
+        },
+        [](RowScan a, const RowScan& b) {
+            a.sum += b.sum;
+            a.first_bad = std::min(a.first_bad, b.first_bad);
+            return a;
+        });
+    n.first_bad = std::min(n.first_bad, rows);
+    return n;
+}
+
 void ValidateInputs(const cv::Mat& image,
                     const cv::Mat1b& known,
                     const cv::Mat1f& weights,
@@ -678,30 +709,9 @@ void ValidateInputs(const cv::Mat& image,
     };
     // Rows in parallel; the first invalid row, if any, is checked again to report its first
     // invalid value, as a sequential scan would.
-    struct Count {
-        std::int64_t holes = 0;
-        int first_bad = std::numeric_limits<int>::max();
-    };
-    const Count n = tbb::parallel_reduce(
-        tbb::blocked_range<int>(0, image.rows, 16), Count(),
-        [&](const tbb::blocked_range<int>& r, Count acc) {
-            for (int y = r.begin(); y != r.end(); ++y) {
-                const int u = check_row(y, false);
-                if (u < 0) {
-                    acc.first_bad = std::min(acc.first_bad, y);
-                } else {
-                    acc.holes += u;
-                }
-            }
-            return acc;
-        },
-        [](Count a, const Count& b) {
-            a.holes += b.holes;
-            a.first_bad = std::min(a.first_bad, b.first_bad);
-            return a;
-        });
+    const RowScan n = ScanRows(image.rows, [&](int y) { return check_row(y, false); });
     if (n.first_bad < image.rows) check_row(n.first_bad, true);
-    const std::int64_t nh = n.holes;
+    const std::int64_t nh = n.sum;
     *holes = nh;
     *knowns = static_cast<std::int64_t>(image.total()) - nh;
 }
@@ -1033,17 +1043,9 @@ TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::M
             ok &= (d[x] - d[x]) == 0.f;
             k[x] = d[x] > 0.f ? 255 : 0;
         }
-        return ok;
+        return ok ? 0 : -1;
     };
-    const int first_bad = tbb::parallel_reduce(
-        tbb::blocked_range<int>(0, depth_m.rows, 16), std::numeric_limits<int>::max(),
-        [&](const tbb::blocked_range<int>& r, int bad) {
-            for (int y = r.begin(); y != r.end(); ++y) {
-                if (!mask_row(y)) bad = std::min(bad, y);
-            }
-            return bad;
-        },
-        [](int a, int b) { return std::min(a, b); });
+    const int first_bad = ScanRows(depth_m.rows, mask_row).first_bad;
     if (first_bad < depth_m.rows) {
         const float* d = depth_m[first_bad];
         for (int x = 0; x < depth_m.cols; ++x) {

@@ -31,7 +31,7 @@ namespace vantage::dibr_internal {
 
 constexpr int kMaxChannels = 4;
 
-/// The kernels' vector width in floats (AVX2). Every stored row is followed by kSlack slots
+/// The kernels' vector width in floats (AVX2). Every stored piece is followed by kSlack slots
 /// of storage, so that a span can end on a whole vector: the rounded-up nodes are inactive and
 /// the rounded-up pixels fixed, which the steps leave as they are.
 constexpr int kLanes = 8;
@@ -40,16 +40,9 @@ constexpr int kSlack = kLanes - 1;
 /// apart are iterated as one span: a span's set-up costs about as much as that many lanes.
 constexpr int kMergeGap = 16;
 
-/// A closed column interval, empty when lo > hi.
+/// A closed column interval [lo, hi].
 struct ColumnInterval {
-    int lo = 1 << 30, hi = -(1 << 30);
-    bool empty() const { return lo > hi; }
-    void Add(int a, int b) {
-        if (a > b) return;
-        lo = a < lo ? a : lo;
-        hi = b > hi ? b : hi;
-    }
-    void Add(const ColumnInterval& o) { Add(o.lo, o.hi); }
+    int lo = 0, hi = -1;
 };
 
 /// A stored run of a row: image columns [x0, x1) (may reach -1 and width: padding) at storage
