@@ -112,7 +112,11 @@ struct BatchRun {
     std::vector<int> chunks;  // row chunks of the parallel sweep
     bool parallel = false;    // the band runs its loops in parallel
     bool active = false;      // still iterating
+    int block = 1;            // iterations per fork and join of the parallel sweep
 };
+
+// Iterations a band's row chunks run between two joins (at most; see IterateBlock).
+constexpr int kBlockIterations = 10;
 
 // Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
 inline double Huber(double r, double alpha) {
@@ -267,47 +271,92 @@ struct BandSolver {
         PrimalBody<kData, kChange, kRelaxP>(b.row_primal[k0], b.row_primal[k1]);
     }
 
-    // One iteration over all rows, in one parallel loop (two, one per step, cost more than the
-    // work of a small band). Chunk c of rows [a, b) runs the dual step of row a - 1 (c > 0), then
-    // both steps on rows [a, b - 1) (the last chunk: [a, b)); the primal steps of the rows b - 1
-    // between chunks follow once all chunks are done. No chunk reads a value another chunk
-    // writes in the same phase, and every step sees the values of the two-pass iteration.
-    template <bool kData, bool kChange, bool kRelaxD, bool kRelaxP>
-    void Iterate(const std::vector<int>& chunks) {
-        const int nc = static_cast<int>(chunks.size()) - 1;
-        if (nc <= 1) {
-            SweepRows<kData, kChange, kRelaxD, kRelaxP>(0, static_cast<int>(b.rows.size()));
-            return;
-        }
+    // The kind of one iteration: its dual and its primal half each relaxed or plain, and
+    // whether it records the change (only when both are plain).
+    struct Kind {
+        bool relax_dual = false, relax_primal = false, change = false;
+    };
+
+    // One iteration of kind k over dual rows [d0, d1) and primal rows [p0, p1) (empty ranges
+    // allowed): the dual steps first, then the primal steps.
+    template <bool kData>
+    void Rows(Kind k, int d0, int d1, int p0, int p1) {
         const int* rd = b.row_dual.data();
         const int* rp = b.row_primal.data();
-        tbb::parallel_for(tbb::blocked_range<int>(0, nc, 1), [&](const tbb::blocked_range<int>& r) {
-            for (int c = r.begin(); c != r.end(); ++c) {
-                const int a = chunks[c], e = chunks[c + 1];
-                if (c > 0) DualSpans<kRelaxD>(rd[a - 1], rd[a]);
-                SweepRows<kData, kChange, kRelaxD, kRelaxP>(a, c + 1 < nc ? e - 1 : e);
+        if (d0 < d1) {
+            if (k.relax_dual) {
+                DualSpans<true>(rd[d0], rd[d1]);
+            } else {
+                DualSpans<false>(rd[d0], rd[d1]);
             }
-        });
-        for (int c = 0; c + 1 < nc; ++c) {
-            const int k = chunks[c + 1] - 1;
-            PrimalSpans<kData, kChange, kRelaxP>(rp[k], rp[k + 1]);
+        }
+        if (p0 >= p1) return;
+        if (k.relax_primal) {
+            PrimalSpans<kData, false, true>(rp[p0], rp[p1]);
+        } else if (k.change) {
+            PrimalSpans<kData, true, false>(rp[p0], rp[p1]);
+        } else {
+            PrimalSpans<kData, false, false>(rp[p0], rp[p1]);
         }
     }
 
-    // One iteration, its dual and its primal half each relaxed or plain (with the change only
-    // when both are plain).
+    // One iteration of kind k over all rows in one call (dual and primal steps fused).
     template <bool kData>
-    void Step(const std::vector<int>& chunks, bool relax_dual, bool relax_primal, bool change) {
-        if (relax_dual && relax_primal) {
-            Iterate<kData, false, true, true>(chunks);
-        } else if (relax_dual) {
-            Iterate<kData, false, true, false>(chunks);
-        } else if (relax_primal) {
-            Iterate<kData, false, false, true>(chunks);
-        } else if (change) {
-            Iterate<kData, true, false, false>(chunks);
+    void AllRows(Kind k) {
+        const int nr = static_cast<int>(b.rows.size());
+        if (k.relax_dual && k.relax_primal) {
+            SweepRows<kData, false, true, true>(0, nr);
+        } else if (k.relax_dual) {
+            SweepRows<kData, false, true, false>(0, nr);
+        } else if (k.relax_primal) {
+            SweepRows<kData, false, false, true>(0, nr);
+        } else if (k.change) {
+            SweepRows<kData, true, false, false>(0, nr);
         } else {
-            Iterate<kData, false, false, false>(chunks);
+            SweepRows<kData, false, false, false>(0, nr);
+        }
+    }
+
+    // Iterations of kinds[0, count) over all rows, split into the row chunks, with one fork and
+    // join for all of them (a fork and join costs about as much as an iteration of a 320x180
+    // band). Row k's dual step reads ubar of rows k and k + 1 of the iteration before; its
+    // primal step reads the duals of rows k - 1 and k of the same iteration. So a chunk can run
+    // `count` iterations on its own over a region that loses a row at each inner edge per
+    // iteration (a trapezoid: at iteration t, rows [a + t, e - t + 1) for the primal, one row
+    // more above for the dual), reading and writing no row another chunk writes meanwhile.
+    // What is left, a triangle around each seam s (at iteration t, dual rows [s - t + 1,
+    // s + t - 1) and primal rows [s - t + 1, s + t)), follows once all chunks are done; the
+    // triangles of different seams are disjoint. Every step of every row is taken once, with
+    // the values of the sequential sweep: the result does not depend on the split. Requires
+    // count <= the smallest chunk's rows / 2.
+    template <bool kData>
+    void IterateBlock(const std::vector<int>& chunks, const Kind* kinds, int count) {
+        const int nc = static_cast<int>(chunks.size()) - 1;
+        if (nc <= 1) {
+            for (int t = 0; t < count; ++t) AllRows<kData>(kinds[t]);
+            return;
+        }
+        tbb::parallel_for(tbb::blocked_range<int>(0, nc, 1), [&](const tbb::blocked_range<int>& r) {
+            for (int c = r.begin(); c != r.end(); ++c) {
+                const int a = chunks[c], e = chunks[c + 1];
+                for (int t = 1; t <= count; ++t) {
+                    const int end = c + 1 < nc ? e - t + 1 : e;
+                    Rows<kData>(kinds[t - 1], c > 0 ? a + t - 1 : 0, end, c > 0 ? a + t : 0, end);
+                }
+            }
+        });
+        const auto seam = [&](int c) {
+            const int s = chunks[c + 1];
+            for (int t = 1; t <= count; ++t)
+                Rows<kData>(kinds[t - 1], s - t + 1, s + t - 1, s - t + 1, s + t);
+        };
+        if (nc == 2) {
+            seam(0);
+        } else {
+            tbb::parallel_for(tbb::blocked_range<int>(0, nc - 1, 1),
+                              [&](const tbb::blocked_range<int>& r) {
+                                  for (int c = r.begin(); c != r.end(); ++c) seam(c);
+                              });
         }
     }
 
@@ -468,6 +517,10 @@ struct BandSolver {
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         run->parallel = b.size >= o.parallel_min_pixels;
         run->chunks = Chunks(run->parallel ? tbb::this_task_arena::max_concurrency() : 1);
+        run->block = kBlockIterations;
+        for (std::size_t c = 0; c + 1 < run->chunks.size(); ++c)
+            run->block = std::min(run->block, (run->chunks[c + 1] - run->chunks[c]) / 2);
+        run->block = std::max(run->block, 1);
     }
 
     // Runs the iterations up to and including iteration `last` (or max_iterations), taking
@@ -484,17 +537,29 @@ struct BandSolver {
         const auto is_check = [&](int k) {
             return k % o.check_every == 0 || k == o.max_iterations;
         };
-        for (int it = st.iterations + 1; it <= std::min(last, o.max_iterations); ++it) {
-            const bool check = is_check(it);
-            const bool with_change = check && o.change_tolerance > 0.f;
-            const bool relax_dual = relaxed && !check && (it == 1 || !is_check(it - 1));
-            const bool relax_primal = relaxed && !check && !is_check(it + 1);
-            if (data) {
-                Step<true>(run->chunks, relax_dual, relax_primal, with_change);
-            } else {
-                Step<false>(run->chunks, relax_dual, relax_primal, with_change);
+        const int end = std::min(last, o.max_iterations);
+        Kind kinds[kBlockIterations];
+        for (int it = st.iterations + 1; it <= end;) {
+            // A block of iterations up to the next stopping test (or `end`), at most run->block.
+            const int next_check = std::min(
+                (it + o.check_every - 1) / o.check_every * o.check_every, o.max_iterations);
+            const int block_end = std::min({end, next_check, it + run->block - 1});
+            for (int k = it; k <= block_end; ++k) {
+                const bool check = is_check(k);
+                Kind& kind = kinds[k - it];
+                kind.change = check && o.change_tolerance > 0.f;
+                kind.relax_dual = relaxed && !check && (k == 1 || !is_check(k - 1));
+                kind.relax_primal = relaxed && !check && !is_check(k + 1);
             }
-            st.iterations = it;
+            if (data) {
+                IterateBlock<true>(run->chunks, kinds, block_end - it + 1);
+            } else {
+                IterateBlock<false>(run->chunks, kinds, block_end - it + 1);
+            }
+            st.iterations = block_end;
+            it = block_end + 1;
+            const bool check = is_check(block_end);
+            const bool with_change = check && o.change_tolerance > 0.f;
             if (!check) continue;
             const float change = !with_change ? std::numeric_limits<float>::infinity()
                                  : np > 0

@@ -806,31 +806,42 @@ TEST(TvInpaint, OneAndTwoThreadsIdentical) {
     EXPECT_EQ(r1.iterations, r2.iterations);
 }
 
-// A large band iterates in one pass over its rows, split into as many chunks as the arena has
-// threads (the rows where chunks meet are finished after them): any split, or none, gives the
-// sequential sweep's result bit for bit, also with the change test and the data term.
+// A large band iterates over its rows split into as many chunks as the arena has threads, each
+// chunk running several iterations between joins and the rows around the seams finished after
+// them: any split, or none, gives the sequential sweep's result bit for bit, also with the change
+// test, the data term and stopping tests that cut the blocks of iterations short.
 TEST(TvInpaint, RowChunksOfTheSweepDoNotChangeTheResult) {
-    const RandomProblem p(96, 80, 25, 21);
-    for (const float lambda : {0.f, 5.f}) {
-        TvInpaintOptions o;
-        o.huber_alpha = 0.02f;
-        o.lambda = lambda;
-        o.max_iterations = 60;
-        o.change_tolerance = 1e-7f;
-        o.parallel_min_pixels = 1 << 30;  // one sweep of all rows
-        const TvInpaintResult ref = TvInpainter(o).Inpaint(p.f, p.known, p.g);
-        ASSERT_GT(ref.iterations, 10);
-        o.parallel_min_pixels = 64;
-        for (const int threads : {1, 2, 3, 7}) {
-            SCOPED_TRACE("lambda " + std::to_string(lambda) + ", " + std::to_string(threads) +
-                         " chunks");
-            tbb::task_arena arena(threads);
-            TvInpaintResult r;
-            arena.execute([&] { r = TvInpainter(o).Inpaint(p.f, p.known, p.g); });
-            EXPECT_EQ(MaxAbsDiff(ref.image, r.image), 0.0);
-            EXPECT_EQ(ref.iterations, r.iterations);
-            EXPECT_EQ(ref.energy, r.energy);
-            EXPECT_EQ(ref.gap, r.gap);
+    // Many components in batches, and one component of 24 rows: 7 chunks of it hold 3 or 4
+    // rows, fewer than a block of iterations needs, so its blocks shrink to fit them.
+    RandomProblem many(96, 80, 25, 21), tall(120, 26, 0, 5);
+    tall.known(cv::Rect(20, 1, 80, 24)) = 0;
+    for (const RandomProblem* pp : {&many, &tall}) {
+        const RandomProblem& p = *pp;
+        for (const float lambda : {0.f, 5.f}) {
+            for (const int check_every : {20, 7}) {
+                TvInpaintOptions o;
+                o.huber_alpha = 0.02f;
+                o.lambda = lambda;
+                o.max_iterations = 60;
+                o.check_every = check_every;
+                o.change_tolerance = 1e-7f;
+                o.parallel_min_pixels = 1 << 30;  // one sweep of all rows
+                const TvInpaintResult ref = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+                ASSERT_GT(ref.iterations, 10);
+                o.parallel_min_pixels = 64;
+                for (const int threads : {1, 2, 3, 7}) {
+                    SCOPED_TRACE("lambda " + std::to_string(lambda) + ", check every " +
+                                 std::to_string(check_every) + ", " + std::to_string(threads) +
+                                 " chunks");
+                    tbb::task_arena arena(threads);
+                    TvInpaintResult r;
+                    arena.execute([&] { r = TvInpainter(o).Inpaint(p.f, p.known, p.g); });
+                    EXPECT_EQ(MaxAbsDiff(ref.image, r.image), 0.0);
+                    EXPECT_EQ(ref.iterations, r.iterations);
+                    EXPECT_EQ(ref.energy, r.energy);
+                    EXPECT_EQ(ref.gap, r.gap);
+                }
+            }
         }
     }
 }
