@@ -58,6 +58,7 @@ vantage_add_test(NAME raycast_test
 vantage_add_test(NAME dibr_test
   SRCS
     dibr/tv_inpaint_test.cpp
+    dibr/components_test.cpp
     dibr/tgv_inpaint_test.cpp
     dibr/edge_weights_test.cpp
   LIBS vantage::dibr TBB::tbb opencv_imgproc

@@ -1,30 +1,152 @@
 #include "dibr/internal/components.h"
 
 #include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 
 namespace vantage::dibr_internal {
+namespace {
+
+// True when one of the 8 bytes of w is zero (the classic has-zero-byte test).
+inline bool HasZeroByte(std::uint64_t w) {
+    return ((w - 0x0101010101010101ull) & ~w & 0x8080808080808080ull) != 0;
+}
+
+// Appends the runs of pixels of row y that are variables (mask byte == 0 when `zero_is_var`,
+// else != 0) to runs, as [x0, x1] inclusive. Runs of 8 non-variable bytes are skipped a word at
+// a time: holes are a small part of a depth map.
+void RowRuns(const std::uint8_t* m, int W, int y, bool zero_is_var, std::vector<Run>* runs) {
+    int x = 0;
+    while (x < W) {
+        // Skip non-variables, 8 at a time where possible.
+        if (zero_is_var) {
+            while (x + 8 <= W) {
+                std::uint64_t w;
+                std::memcpy(&w, m + x, 8);
+                if (HasZeroByte(w)) break;
+                x += 8;
+            }
+        } else {
+            while (x + 8 <= W) {
+                std::uint64_t w;
+                std::memcpy(&w, m + x, 8);
+                if (w != 0) break;
+                x += 8;
+            }
+        }
+        while (x < W && ((m[x] == 0) != zero_is_var)) ++x;
+        if (x >= W) break;
+        const int x0 = x;
+        while (x < W && ((m[x] == 0) == zero_is_var)) ++x;
+        runs->push_back(Run{y, x0, x - 1});
+    }
+}
+
+// Root of run r, halving the path on the way.
+inline int Find(std::vector<int>& parent, int r) {
+    while (parent[r] != r) {
+        parent[r] = parent[parent[r]];
+        r = parent[r];
+    }
+    return r;
+}
+
+// Joins the sets of runs a and b; the root is the smaller index (the run first in raster
+// order), so that a component's root is its first run.
+inline void Union(std::vector<int>& parent, int a, int b) {
+    a = Find(parent, a);
+    b = Find(parent, b);
+    if (a == b) return;
+    if (a < b) {
+        parent[b] = a;
+    } else {
+        parent[a] = b;
+    }
+}
+
+}  // namespace
 
 void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
-    cv::Mat1b vars;
-    cv::compare(known, 0, vars, cv::CMP_EQ);
+    const int W = known.cols, H = known.rows;
+    // The mask whose runs are the variables: the unknown pixels of `known` (bytes equal to 0),
+    // or with a data ring, the non-zero bytes of the dilated unknown mask.
+    cv::Mat1b dilated;
+    const cv::Mat1b* mask = &known;
+    bool zero_is_var = true;
     if (ring_px > 0) {
+        cv::compare(known, 0, dilated, cv::CMP_EQ);
         cv::dilate(
-            vars, vars,
+            dilated, dilated,
             cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * ring_px + 1, 2 * ring_px + 1)));
+        mask = &dilated;
+        zero_is_var = false;
     }
-    cv::Mat stats, centroids;
-    const int n = cv::connectedComponentsWithStats(vars, out->labels, stats, centroids, 8, CV_32S);
-    const int ncomp = std::max(0, n - 1);
+
+    // Runs in raster order, row by row.
+    std::vector<Run>& runs = out->runs;
+    std::vector<int>& row_begin = out->row_runs;
+    runs.clear();
+    row_begin.assign(H + 1, 0);
+    for (int y = 0; y < H; ++y) {
+        row_begin[y] = static_cast<int>(runs.size());
+        RowRuns((*mask)[y], W, y, zero_is_var, &runs);
+    }
+    row_begin[H] = static_cast<int>(runs.size());
+    const int nr = static_cast<int>(runs.size());
+
+    // 8-connectivity: a run touches the runs of the row above that overlap it widened by one
+    // column on either side.
+    std::vector<int>& parent = out->run_label;
+    parent.resize(nr);
+    std::iota(parent.begin(), parent.end(), 0);
+    for (int y = 1; y < H; ++y) {
+        int i = row_begin[y - 1];
+        const int i_end = row_begin[y];
+        for (int j = row_begin[y]; j < row_begin[y + 1]; ++j) {
+            const Run& c = runs[j];
+            while (i < i_end && runs[i].x1 < c.x0 - 1) ++i;
+            for (int k = i; k < i_end && runs[k].x0 <= c.x1 + 1; ++k) Union(parent, j, k);
+        }
+    }
+
+    // Labels in raster order of each component's first pixel (its root run), then boxes and
+    // areas; run_label ends up holding each run's component.
+    std::vector<int>& root_label = out->scratch;
+    root_label.assign(nr, -1);
+    int ncomp = 0;
+    for (int r = 0; r < nr; ++r) {
+        if (parent[r] == r) root_label[r] = ncomp++;
+    }
+    std::vector<int> x_lo(ncomp, W), x_hi(ncomp, -1), y_lo(ncomp, H), y_hi(ncomp, -1);
+    out->areas.assign(ncomp, 0);
+    for (int r = 0; r < nr; ++r) {
+        // Roots precede their runs, so a root's entry already holds its label.
+        const int c = parent[r] == r ? root_label[r] : root_label[Find(parent, r)];
+        root_label[r] = c;
+        const Run& q = runs[r];
+        out->areas[c] += q.x1 - q.x0 + 1;
+        x_lo[c] = std::min(x_lo[c], q.x0);
+        x_hi[c] = std::max(x_hi[c], q.x1);
+        y_lo[c] = std::min(y_lo[c], q.y);
+        y_hi[c] = std::max(y_hi[c], q.y);
+    }
+    parent.swap(root_label);  // run_label: each run's component
     out->boxes.resize(ncomp);
-    out->areas.resize(ncomp);
     for (int c = 0; c < ncomp; ++c) {
-        const int* s = stats.ptr<int>(c + 1);
-        out->boxes[c] = cv::Rect(s[cv::CC_STAT_LEFT], s[cv::CC_STAT_TOP], s[cv::CC_STAT_WIDTH],
-                                 s[cv::CC_STAT_HEIGHT]);
-        out->areas[c] = s[cv::CC_STAT_AREA];
+        out->boxes[c] = cv::Rect(x_lo[c], y_lo[c], x_hi[c] - x_lo[c] + 1, y_hi[c] - y_lo[c] + 1);
     }
+
+    // The label image: 0 everywhere but at the variables.
+    out->labels.create(H, W);
+    out->labels.setTo(0);
+    for (int r = 0; r < nr; ++r) {
+        const Run& q = runs[r];
+        int* lab = out->labels[q.y];
+        std::fill(lab + q.x0, lab + q.x1 + 1, parent[r] + 1);
+    }
+
     out->order.resize(ncomp);
     std::iota(out->order.begin(), out->order.end(), 0);
     std::stable_sort(out->order.begin(), out->order.end(),
