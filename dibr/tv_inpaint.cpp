@@ -635,7 +635,7 @@ float SolveSinglePixel(
 template <int C>
 void StartBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
     dibr_internal::Finalize(o.step_scale, o.auto_step_factor, o.tau, o.sigma, o.huber_alpha,
-                            o.lambda, band);
+                            o.lambda, band, o.parallel_min_pixels);
     BandSolver<C>(*band, o.relaxation).Start(o, run);
 }
 
@@ -917,6 +917,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     in.channels = C;
     in.data_term = o.lambda > 0.f;
     in.preconditioned = o.step_rule == TvStepRule::kPreconditioned;
+    in.parallel_min_pixels = o.parallel_min_pixels;
     const bool push_pull = o.warm_start != TvWarmStart::kMean;
     if (o.warm_start == TvWarmStart::kInput) {
         in.initial = &image;

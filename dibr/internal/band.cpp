@@ -1,6 +1,12 @@
 #include "dibr/internal/band.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -15,17 +21,43 @@ void Grow(std::vector<T>* v, std::size_t n, T value) {
     v->resize(n, value);
 }
 
-// Calls f(y, x, i) for every stored pixel of the component inside the image, i its storage index.
+// Whether more than one thread may run here (the arena and any global_control limit).
+inline bool MoreThanOneThread() {
+    return tbb::this_task_arena::max_concurrency() > 1 &&
+           tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism) > 1;
+}
+
+// Calls f(k) for k in [k0, k1): in parallel chunks of rows when `parallel` (f must then write
+// only what belongs to row k), else in order.
 template <typename F>
-void ForStoredPixels(const Band& band, const BandComponent& comp, int W, int H, F&& f) {
-    for (int k = comp.row_begin; k < comp.row_end; ++k) {
+void ForRows(int k0, int k1, bool parallel, F&& f) {
+    if (!parallel) {
+        for (int k = k0; k < k1; ++k) f(k);
+        return;
+    }
+    tbb::parallel_for(tbb::blocked_range<int>(k0, k1, 8), [&](const tbb::blocked_range<int>& r) {
+        for (int k = r.begin(); k != r.end(); ++k) f(k);
+    });
+}
+
+// Calls f(y, x, i) for every stored pixel of the component inside the image, i its storage index
+// (rows in parallel when `parallel`).
+template <typename F>
+void ForStoredPixels(
+    const Band& band, const BandComponent& comp, int W, int H, F&& f, bool parallel = false) {
+    ForRows(comp.row_begin, comp.row_end, parallel, [&](int k) {
         const SpanRow& r = band.rows[k];
-        if (r.y < 0 || r.y >= H) continue;
+        if (r.y < 0 || r.y >= H) return;
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band.pieces[p];
             for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) f(r.y, x, pc.base + x);
         }
-    }
+    });
+}
+
+// Whether the set-up of this component runs its row passes in parallel.
+inline bool ParallelSetUp(const BandInputs& in, const BandComponent& comp) {
+    return comp.stored >= in.parallel_min_pixels && MoreThanOneThread();
 }
 
 // The piece of a row holding column x, for non-decreasing x between calls; null if none.
@@ -88,8 +120,11 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
         // Level 1 from the image: the mean of the known pixels of each 2x2 block, summed in
         // the order (0, 0), (1, 0), (0, 1), (1, 1) as the coarser levels are.
         const Level& g = levels[1];
-        complete = true;
-        for (int y = 0; y < g.h; ++y) {
+        std::atomic<bool> all_known{true};
+        ForRows(0, g.h, ParallelSetUp(in, comp), [&](int y) {
+            float* const vv = v;  // local copies: the byte stores would reload them
+            std::uint8_t* const ww = w;
+            bool row_complete = true;
             const int fy0 = by0 + 2 * y, fy1 = std::min(fy0 + 1, by1 - 1);
             const std::uint8_t* k0 = (*in.known)[fy0];
             const std::uint8_t* k1 = (*in.known)[fy1];
@@ -104,8 +139,8 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
                 const bool c = two_rows && k1[xa] != 0, d = two_rows && xb > xa && k1[xb] != 0;
                 const int cnt = int(a) + int(b) + int(c) + int(d);
                 const std::size_t j = static_cast<std::size_t>(y) * g.w + x;
-                w[j] = cnt > 0;
-                complete = complete && cnt > 0;
+                ww[j] = cnt > 0;
+                row_complete = row_complete && cnt > 0;
                 const float n = static_cast<float>(std::max(cnt, 1));
                 for (int ch = 0; ch < C; ++ch) {
                     float sum = 0.f;
@@ -113,10 +148,12 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
                     sum += b ? i0[xb * C + ch] : 0.f;
                     sum += c ? i1[xa * C + ch] : 0.f;
                     sum += d ? i1[xb * C + ch] : 0.f;
-                    v[j * C + ch] = sum / n;
+                    vv[j * C + ch] = sum / n;
                 }
             }
-        }
+            if (!row_complete) all_known.store(false, std::memory_order_relaxed);
+        });
+        complete = all_known.load();
         top = 1;
     }
     while (!complete && top + 1 < nlev) {
@@ -176,13 +213,16 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
             }
         }
     }
-    ForStoredPixels(*band, comp, W, H, [&](int y, int x, int i) {
-        if (!band->var[i] || (*in.known)(y, x)) return;
-        for (int c = 0; c < C; ++c) {
-            band->tmp[static_cast<std::size_t>(i) * C + c] =
-                std::clamp(nlev > 1 ? pull(0, x - bx0, y - by0, c) : 0.f, comp.lo[c], comp.hi[c]);
-        }
-    });
+    ForStoredPixels(
+        *band, comp, W, H,
+        [&](int y, int x, int i) {
+            if (!band->var[i] || (*in.known)(y, x)) return;
+            for (int c = 0; c < C; ++c) {
+                band->tmp[static_cast<std::size_t>(i) * C + c] = std::clamp(
+                    nlev > 1 ? pull(0, x - bx0, y - by0, c) : 0.f, comp.lo[c], comp.hi[c]);
+            }
+        },
+        ParallelSetUp(in, comp));
 }
 
 // Cold start: the middle of the box.
@@ -251,9 +291,6 @@ bool AppendComponent(const BandInputs& in,
     const int vy0 = bbox.y, vy1 = bbox.y + bbox.height - 1;
     band->channels = C;
     band->preconditioned = in.preconditioned;
-    auto is_var = [&](int y, int x) {
-        return y >= 0 && y < H && x >= 0 && x < W && labels(y, x) == label;
-    };
 
     // Box of the known values among the 8 neighbours of the variables (and of the known
     // variables themselves, with a data term); a constant box needs no band at all. The runs
@@ -393,70 +430,102 @@ bool AppendComponent(const BandInputs& in,
     Grow(&band->edge, n, std::uint8_t{0});
 
     // Values, variables, edges, radii.
-    ForStoredPixels(*band, comp, W, H, [&](int y, int x, int ii) {
-        const std::size_t i = static_cast<std::size_t>(ii);
-        if (known(y, x)) {
-            const float* img = image.ptr<float>(y);
-            for (int c = 0; c < C; ++c) band->tmp[i * C + c] = band->f[i * C + c] = img[x * C + c];
-        }
-        const bool v = labels(y, x) == label;
-        band->var[i] = v;
-        if (v && known(y, x) && in.data_term) band->lambda[i] = 1.f;
-        band->edge[i] = static_cast<std::uint8_t>((x + 1 < W ? 1 : 0) | (y + 1 < H ? 2 : 0));
-        if (v || is_var(y, x + 1) || is_var(y + 1, x)) {
-            band->radius[i] = has_w ? (*in.weights)(y, x) : 1.f;
+    const bool parallel = ParallelSetUp(in, comp);
+    ForRows(comp.row_begin, comp.row_end, parallel, [&](int k) {
+        const SpanRow& r = band->rows[k];
+        const int y = r.y;
+        if (y < 0 || y >= H) return;
+        // The arrays through local pointers: the byte arrays would otherwise make every store
+        // reload them from the band.
+        float* const tmp = band->tmp.data();
+        float* const fv = band->f.data();
+        float* const lambda = band->lambda.data();
+        float* const radius = band->radius.data();
+        std::uint8_t* const var = band->var.data();
+        std::uint8_t* const edge = band->edge.data();
+        const std::uint8_t* const kn = known[y];
+        const float* const img = image.ptr<float>(y);
+        const int* const lab = labels[y];
+        const int* const lab_below = y + 1 < H ? labels[y + 1] : nullptr;
+        const float* const wr = has_w ? (*in.weights)[y] : nullptr;
+        const int edge_y = y + 1 < H ? 2 : 0;
+        for (int p = r.piece_begin; p < r.piece_end; ++p) {
+            const RowPiece& pc = band->pieces[p];
+            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
+                const std::size_t i = static_cast<std::size_t>(pc.base + x);
+                if (kn[x]) {
+                    for (int c = 0; c < C; ++c) tmp[i * C + c] = fv[i * C + c] = img[x * C + c];
+                }
+                const bool v = lab[x] == label;
+                var[i] = v;
+                if (v && kn[x] && in.data_term) lambda[i] = 1.f;
+                edge[i] = static_cast<std::uint8_t>((x + 1 < W ? 1 : 0) | edge_y);
+                if (v || (x + 1 < W && lab[x + 1] == label) ||
+                    (lab_below != nullptr && lab_below[x] == label)) {
+                    radius[i] = wr ? wr[x] : 1.f;
+                }
+            }
         }
     });
 
     // Unit steps: sx, sy hold g / n_var (preconditioned) or 1, shrink the factor k of
     // shrink = 1 / (1 + k alpha / s), tau 1 / sum of g (preconditioned) or 1. The pixel below
     // an active node and the node above a variable are stored (see the pieces above).
-    for (int k = comp.row_begin; k + 1 < comp.row_end; ++k) {
+    ForRows(comp.row_begin, comp.row_end - 1, parallel, [&](int k) {
+        // The arrays through local pointers: the byte arrays would otherwise make every store
+        // reload them from the band.
+        const float* const radius = band->radius.data();
+        const std::uint8_t* const edge = band->edge.data();
+        const std::uint8_t* const var = band->var.data();
+        float* const sx = band->sx.data();
+        float* const sy = band->sy.data();
+        float* const shrink = band->shrink.data();
+        float* const tau = band->tau.data();
         const SpanRow& r = band->rows[k];
         const int y = r.y;
-        if (y < 0 || y >= H) continue;  // padding outside the image: no node, no variable
+        if (y < 0 || y >= H) return;  // padding outside the image: no node, no variable
         PieceCursor below(*band, band->rows[k + 1]);
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
             for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
                 const int i = pc.base + x;
-                const float g = band->radius[i];
+                const float g = radius[i];
                 if (g <= 0.f) continue;
-                const bool ex = (band->edge[i] & 1) != 0, ey = (band->edge[i] & 2) != 0;
+                const bool ex = (edge[i] & 1) != 0, ey = (edge[i] & 2) != 0;
                 const RowPiece* b = ey ? below.At(x) : nullptr;
-                const int vx = ex ? int(band->var[i]) + int(band->var[i + 1]) : 0;
-                const int vy = b ? int(band->var[i]) + int(band->var[b->base + x]) : 0;
+                const int vx = ex ? int(var[i]) + int(var[i + 1]) : 0;
+                const int vy = b ? int(var[i]) + int(var[b->base + x]) : 0;
                 const int nv = std::max(std::max(vx, vy), 1);
                 const float s = in.preconditioned ? g / static_cast<float>(nv) : 1.f;
-                band->sx[i] = ex ? s : 0.f;
-                band->sy[i] = ey ? s : 0.f;
-                band->shrink[i] = in.preconditioned ? 1.f / static_cast<float>(nv) : 1.f / g;
+                sx[i] = ex ? s : 0.f;
+                sy[i] = ey ? s : 0.f;
+                shrink[i] = in.preconditioned ? 1.f / static_cast<float>(nv) : 1.f / g;
             }
         }
-        if (k == comp.row_begin) continue;  // the padding row above has no variable
+        if (k == comp.row_begin) return;  // the padding row above has no variable
         PieceCursor above(*band, band->rows[k - 1]);
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
             for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
                 const int i = pc.base + x;
-                if (!band->var[i]) continue;
+                if (!var[i]) continue;
                 if (in.preconditioned) {
-                    const std::uint8_t e = band->edge[i];
+                    const std::uint8_t e = edge[i];
                     float colsum = 0.f;
-                    if (e & 1) colsum += band->radius[i];
-                    if (e & 2) colsum += band->radius[i];
-                    if (x > 0) colsum += band->radius[i - 1];
+                    if (e & 1) colsum += radius[i];
+                    if (e & 2) colsum += radius[i];
+                    if (x > 0) colsum += radius[i - 1];
                     if (y > 0) {
                         const RowPiece* a = above.At(x);
-                        if (a) colsum += band->radius[a->base + x];
+                        if (a) colsum += radius[a->base + x];
                     }
-                    band->tau[i] = colsum > 0.f ? 1.f / colsum : 0.f;
+                    tau[i] = colsum > 0.f ? 1.f / colsum : 0.f;
                 } else {
-                    band->tau[i] = 1.f;
+                    tau[i] = 1.f;
                 }
             }
         }
-    }
+    });
     if (!in.initial || in.initial_partial) {
         if (push_pull) {
             PushPull(in, comp, band);
@@ -475,18 +544,28 @@ void Finalize(float step_scale,
               float sigma0,
               float huber_alpha,
               float lambda,
-              Band* band) {
+              Band* band,
+              std::int64_t parallel_min_pixels) {
     const std::size_t n = static_cast<std::size_t>(band->size);
     const int C = band->channels;
+    const bool parallel = band->size >= parallel_min_pixels && MoreThanOneThread();
+    // Calls f(i0, i1) on consecutive ranges of storage [b, e): in parallel when `parallel`.
+    const auto for_range = [&](std::size_t b, std::size_t e, auto&& f) {
+        if (!parallel) return f(b, e);
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(b, e, 4096),
+                          [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
+    };
     // Planar channels.
     for (auto* v : {&band->u, &band->ubar, &band->px, &band->py}) v->assign(n * C, 0.f);
     std::vector<float> f(n * C);
-    for (std::size_t i = 0; i < n; ++i) {
-        for (int c = 0; c < C; ++c) {
-            band->u[c * n + i] = band->tmp[i * C + c];
-            f[c * n + i] = band->f[i * C + c];
+    for_range(0, n, [&](std::size_t i0, std::size_t i1) {
+        for (std::size_t i = i0; i < i1; ++i) {
+            for (int c = 0; c < C; ++c) {
+                band->u[c * n + i] = band->tmp[i * C + c];
+                f[c * n + i] = band->f[i * C + c];
+            }
         }
-    }
+    });
     band->f.swap(f);
     const bool data = lambda > 0.f;
     if (data) {
@@ -507,22 +586,24 @@ void Finalize(float step_scale,
         const float sig = (pre ? 1.f : sigma0) / s;
         const float ts = (pre ? 1.f : tau0) * s;
         const float ka = (pre ? 1.f : sigma0) * huber_alpha / s;
-        const int i0 = comp.storage_begin;
-        const int i1 = static_cast<int>(comp.storage_begin + comp.stored);
-        for (int i = i0; i < i1; ++i) {
-            band->sx[i] *= sig;
-            band->sy[i] *= sig;
-            band->tau[i] *= ts;
-            band->shrink[i] = 1.f / (1.f + band->shrink[i] * ka);
-            band->lambda[i] *= lambda;
-            if (data) {
-                const float tl = band->tau[i] * band->lambda[i];
-                band->c1[i] = 1.f / (1.f + tl);
-                for (int c = 0; c < C; ++c) {
-                    band->c2[c * n + i] = tl * band->f[c * n + i] * band->c1[i];
+        const auto i0 = static_cast<std::size_t>(comp.storage_begin);
+        const auto i1 = static_cast<std::size_t>(comp.storage_begin + comp.stored);
+        for_range(i0, i1, [&](std::size_t j0, std::size_t j1) {
+            for (std::size_t i = j0; i < j1; ++i) {
+                band->sx[i] *= sig;
+                band->sy[i] *= sig;
+                band->tau[i] *= ts;
+                band->shrink[i] = 1.f / (1.f + band->shrink[i] * ka);
+                band->lambda[i] *= lambda;
+                if (data) {
+                    const float tl = band->tau[i] * band->lambda[i];
+                    band->c1[i] = 1.f / (1.f + tl);
+                    for (int c = 0; c < C; ++c) {
+                        band->c2[c * n + i] = tl * band->f[c * n + i] * band->c1[i];
+                    }
                 }
             }
-        }
+        });
         // The kernels iterate only runs of active nodes and of variables: a piece holds more
         // than its variables (their rings, and gaps up to kMergeGap). Runs at most kMergeGap apart
         // are merged (inactive nodes keep p = 0: zero radius; fixed pixels keep their value:

@@ -24,6 +24,7 @@
 /// p = 0, zero tau keeps u (the primal step never clamps a fixed pixel into the box).
 
 #include <cstdint>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -92,6 +93,9 @@ struct BandInputs {
     int channels = 1;
     bool data_term = false;  // variables that are known carry the data term
     bool preconditioned = true;
+    // A component storing at least this many pixels runs its set-up's row passes in parallel
+    // (the results do not depend on it).
+    std::int64_t parallel_min_pixels = std::numeric_limits<std::int64_t>::max();
 };
 
 /// The storage of a batch of components, with the solver state.
@@ -150,14 +154,16 @@ bool AppendComponent(const BandInputs& in,
 /// the steps: preconditioned (Pock-Chambolle 2011, alpha = 1, in the p = g q form) sigma =
 /// g / (s n_var), tau = s / (sum of g over the edges at the pixel), or scalar sigma0 / s, tau0 s,
 /// with s the component's step scale (s = scale_factor * its box range when step_scale is 0).
-/// Also derives the Huber shrink and the data-term prox factors.
+/// Also derives the Huber shrink and the data-term prox factors. A band storing at least
+/// parallel_min_pixels pixels runs its per-pixel passes in parallel.
 void Finalize(float step_scale,
               float scale_factor,
               float tau0,
               float sigma0,
               float huber_alpha,
               float lambda,
-              Band* band);
+              Band* band,
+              std::int64_t parallel_min_pixels = std::numeric_limits<std::int64_t>::max());
 
 /// Writes the band's variables into out (same type as the input image).
 void WriteBack(const Band& band, cv::Mat* out);
