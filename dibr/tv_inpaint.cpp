@@ -913,7 +913,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     in.image = &image;
     in.known = &known;
     in.weights = &weights;
-    in.labels = &comps.labels;
+    in.components = &comps;
     in.channels = C;
     in.data_term = o.lambda > 0.f;
     in.preconditioned = o.step_rule == TvStepRule::kPreconditioned;

@@ -284,7 +284,7 @@ bool AppendComponent(const BandInputs& in,
                      Band* band,
                      float* constant) {
     const cv::Mat& image = *in.image;
-    const cv::Mat1i& labels = *in.labels;
+    const cv::Mat1i& labels = in.components->labels;
     const cv::Mat1b& known = *in.known;
     const bool has_w = in.weights && !in.weights->empty();
     const int W = image.cols, H = image.rows, C = in.channels;
@@ -301,26 +301,21 @@ bool AppendComponent(const BandInputs& in,
         comp.lo[c] = std::numeric_limits<float>::infinity();
         comp.hi[c] = -std::numeric_limits<float>::infinity();
     }
+    // The component's runs (in raster order) by row of its box.
+    const Components& comps = *in.components;
+    const int ci = label - 1;
     std::vector<Interval>& runs = band->runs;
     std::vector<int>& run_rows = band->run_rows;
     runs.clear();
     run_rows.assign(bbox.height + 1, 0);
-    for (int y = vy0; y <= vy1; ++y) {
-        const int* lab = labels[y];
-        run_rows[y - vy0] = static_cast<int>(runs.size());
-        int open = -1;
-        for (int x = bbox.x; x < bbox.x + bbox.width; ++x) {
-            if (lab[x] != label) {
-                if (open >= 0) runs.push_back(Interval{open, x - 1});
-                open = -1;
-                continue;
-            }
-            if (open < 0) open = x;
-            ++comp.num_variables;
-        }
-        if (open >= 0) runs.push_back(Interval{open, bbox.x + bbox.width - 1});
+    int row = 0;  // rows of the box before `row` have their first run set
+    for (int k = comps.component_runs_begin[ci]; k < comps.component_runs_begin[ci + 1]; ++k) {
+        const Run& q = comps.runs[comps.component_runs[k]];
+        for (; row <= q.y - vy0; ++row) run_rows[row] = static_cast<int>(runs.size());
+        runs.push_back(Interval{q.x0, q.x1});
+        comp.num_variables += q.x1 - q.x0 + 1;
     }
-    run_rows[bbox.height] = static_cast<int>(runs.size());
+    for (; row <= bbox.height; ++row) run_rows[row] = static_cast<int>(runs.size());
     // The 8 neighbours of a run's variables are the rows above, at and below it, one column
     // wider on either side.
     for (int y = vy0; y <= vy1; ++y) {

@@ -28,6 +28,8 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "dibr/internal/components.h"
+
 namespace vantage::dibr_internal {
 
 constexpr int kMaxChannels = 4;
@@ -85,7 +87,7 @@ struct BandInputs {
     const cv::Mat* image = nullptr;  // CV_32FC(channels)
     const cv::Mat1b* known = nullptr;
     const cv::Mat1f* weights = nullptr;  // empty: g = 1
-    const cv::Mat1i* labels = nullptr;   // component label per pixel (0 = not a variable)
+    const Components* components = nullptr;  // the variables' components (labels, runs)
     const cv::Mat* initial = nullptr;    // warm start at the unknown pixels (same type as
                                          // image, e.g. an upsampled coarse solution), or null
     bool initial_partial = false;        // initial has non-finite values where push-pull

@@ -9,38 +9,35 @@
 namespace vantage::dibr_internal {
 namespace {
 
-// True when one of the 8 bytes of w is zero (the classic has-zero-byte test).
-inline bool HasZeroByte(std::uint64_t w) {
-    return ((w - 0x0101010101010101ull) & ~w & 0x8080808080808080ull) != 0;
+// Bit 7 of the first zero byte of w (little-endian) is the lowest set bit of this (bits above
+// it may be set wrongly; the lowest is exact); 0 when no byte is zero.
+inline std::uint64_t ZeroBytes(std::uint64_t w) {
+    return (w - 0x0101010101010101ull) & ~w & 0x8080808080808080ull;
+}
+
+// The first byte at or after x (before W) that is zero (`zero` true) or non-zero; W if none.
+// Eight bytes at a time: holes are a small part of a depth map, and long runs of either kind
+// are common.
+inline int NextByte(const std::uint8_t* m, int x, int W, bool zero) {
+    for (; x + 8 <= W; x += 8) {
+        std::uint64_t w;
+        std::memcpy(&w, m + x, 8);
+        const std::uint64_t hit = zero ? ZeroBytes(w) : w;
+        if (hit != 0) return x + (__builtin_ctzll(hit) >> 3);
+    }
+    for (; x < W; ++x) {
+        if ((m[x] == 0) == zero) return x;
+    }
+    return W;
 }
 
 // Appends the runs of pixels of row y that are variables (mask byte == 0 when `zero_is_var`,
-// else != 0) to runs, as [x0, x1] inclusive. Runs of 8 non-variable bytes are skipped a word at
-// a time: holes are a small part of a depth map.
+// else != 0) to runs, as [x0, x1] inclusive.
 void RowRuns(const std::uint8_t* m, int W, int y, bool zero_is_var, std::vector<Run>* runs) {
-    int x = 0;
-    while (x < W) {
-        // Skip non-variables, 8 at a time where possible.
-        if (zero_is_var) {
-            while (x + 8 <= W) {
-                std::uint64_t w;
-                std::memcpy(&w, m + x, 8);
-                if (HasZeroByte(w)) break;
-                x += 8;
-            }
-        } else {
-            while (x + 8 <= W) {
-                std::uint64_t w;
-                std::memcpy(&w, m + x, 8);
-                if (w != 0) break;
-                x += 8;
-            }
-        }
-        while (x < W && ((m[x] == 0) != zero_is_var)) ++x;
-        if (x >= W) break;
-        const int x0 = x;
-        while (x < W && ((m[x] == 0) == zero_is_var)) ++x;
-        runs->push_back(Run{y, x0, x - 1});
+    for (int x = NextByte(m, 0, W, zero_is_var); x < W;) {
+        const int end = NextByte(m, x, W, !zero_is_var);
+        runs->push_back(Run{y, x, end - 1});
+        x = NextByte(m, end, W, zero_is_var);
     }
 }
 
@@ -133,6 +130,17 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
         y_hi[c] = std::max(y_hi[c], q.y);
     }
     parent.swap(root_label);  // run_label: each run's component
+    // Each component's runs, in raster order: a counting sort of the runs by component.
+    out->component_runs_begin.assign(ncomp + 1, 0);
+    for (int r = 0; r < nr; ++r) ++out->component_runs_begin[parent[r] + 1];
+    std::partial_sum(out->component_runs_begin.begin(), out->component_runs_begin.end(),
+                     out->component_runs_begin.begin());
+    out->component_runs.resize(nr);
+    {
+        std::vector<int>& fill = out->scratch;
+        fill.assign(out->component_runs_begin.begin(), out->component_runs_begin.end() - 1);
+        for (int r = 0; r < nr; ++r) out->component_runs[fill[parent[r]]++] = r;
+    }
     out->boxes.resize(ncomp);
     for (int c = 0; c < ncomp; ++c) {
         out->boxes[c] = cv::Rect(x_lo[c], y_lo[c], x_hi[c] - x_lo[c] + 1, y_hi[c] - y_lo[c] + 1);

@@ -23,6 +23,9 @@ struct Components {
     std::vector<Run> runs;        // the variables' runs in raster order
     std::vector<int> row_runs;    // row y's runs are runs[row_runs[y], row_runs[y + 1])
     std::vector<int> run_label;   // component of each run
+    // Component c's runs, in raster order, are runs[component_runs[k]] for k in
+    // [component_runs_begin[c], component_runs_begin[c + 1]).
+    std::vector<int> component_runs, component_runs_begin;
     std::vector<int> scratch;
 };
 

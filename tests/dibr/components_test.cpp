@@ -84,6 +84,8 @@ TEST(Components, RandomMasksMatchOpenCvsLabelling) {
         ExpectSameAsOpenCv(known, 0, c);
         dibr_internal::FindComponents(known, 2, &c);  // reused output, with a data ring
         ExpectSameAsOpenCv(known, 2, c);
+        dibr_internal::FindComponents(known, 0, &c);  // fewer variables: the ring's are cleared
+        ExpectSameAsOpenCv(known, 0, c);
     }
 }
 

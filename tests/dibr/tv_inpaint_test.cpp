@@ -59,7 +59,7 @@ dibr_internal::Band MakeBand(const cv::Mat1f& f,
     dibr_internal::BandInputs in;
     in.image = &f;
     in.known = &known;
-    in.labels = &comps->labels;
+    in.components = comps;
     dibr_internal::Band band;
     float constant[4];
     for (std::size_t c = 0; c < comps->boxes.size(); ++c) {
