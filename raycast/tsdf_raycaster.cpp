@@ -579,6 +579,48 @@ void CollectFrustumLeaves(const TsdfVolume& volume,
         leaves->insert(leaves->end(), (*node_leaves)[k].begin(), (*node_leaves)[k].end());
 }
 
+/// The flat interpolations of row v's pixels that are not points of the 2-pixel grid (nu x nv
+/// points, inverse depths inv_grid, flat marking its flat points): interp[u] = the interpolated
+/// depth where every point of the cell around (u, v) that carries weight is flat, else 0 (entries
+/// at grid points are left alone). The weights are 1/2 along a row or a column and 1/4 inside a
+/// cell (1 where the cell is cut by the image's last row or column); they sum to exactly 1, and a
+/// term of weight 0 adds exactly 0, so the sum of every term in corner order equals the sum over
+/// the weighted corners alone.
+void FlatRow(const float* inv_grid,
+             int nu,
+             int nv,
+             const std::uint8_t* flat,
+             int v,
+             int width,
+             float* interp) {
+    const int j0 = v >> 1, j1 = std::min(j0 + 1, nv - 1);
+    const float av = (v & 1) && j1 > j0 ? 0.5f : 0.f;
+    const float* __restrict i0 = inv_grid + static_cast<std::size_t>(j0) * nu;
+    const float* __restrict i1 = inv_grid + static_cast<std::size_t>(j1) * nu;
+    const std::uint8_t* __restrict f0 = flat + static_cast<std::size_t>(j0) * nu;
+    const std::uint8_t* __restrict f1 = flat + static_cast<std::size_t>(j1) * nu;
+    const bool use1 = av > 0.f;
+    // Odd columns: between points i and i + 1 of the row (or rows) j0 (and j1).
+    for (int u = 1; u < width; u += 2) {
+        const int i = u >> 1, ir = std::min(i + 1, nu - 1);
+        const float au = ir > i ? 0.5f : 0.f;
+        const float w0 = (1 - au) * (1 - av), w1 = au * (1 - av), w2 = (1 - au) * av, w3 = au * av;
+        const bool ok =
+            f0[i] && (au == 0.f || f0[ir]) && (!use1 || f1[i]) && (!use1 || au == 0.f || f1[ir]);
+        const float inv = 0.f + w0 * i0[i] + w1 * i0[ir] + w2 * i1[i] + w3 * i1[ir];
+        interp[u] = ok ? 1.f / inv : 0.f;
+    }
+    if (!(v & 1)) return;  // even columns of an even row are grid points
+    // Even columns of an odd row: between points i of rows j0 and j1.
+    for (int u = 0; u < width; u += 2) {
+        const int i = u >> 1;
+        const float w0 = 1 - av, w2 = av;
+        const bool ok = f0[i] && (!use1 || f1[i]);
+        const float inv = 0.f + w0 * i0[i] + w2 * i1[i];
+        interp[u] = ok ? 1.f / inv : 0.f;
+    }
+}
+
 }  // namespace
 
 int RaycastOptions::CoarseSpacing(const PinholeIntrinsics& K) const {
@@ -1097,44 +1139,43 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 });
         }
     }
-    // Every pixel: the grids' own, a flat interpolation, or its own bracket or march.
+    // Every pixel: the grids' own, a flat interpolation, or its own bracket or march. Per row,
+    // the flat interpolations come first, in loops without branches over the 2-pixel grid's
+    // points (1/z interpolated between a row's or a column's pairs of points, or the 4 around),
+    // then the pixels in tiles: a tile's depth range once, then per pixel its grid point, its
+    // interpolation or its own resolve.
     tbb::parallel_for(tbb::blocked_range<int>(0, nty), [&](const tbb::blocked_range<int>& rows) {
         Task t(volume, min_w, index_ptr, color_tree);
         std::size_t n_interpolated = 0;
+        std::vector<float> interp(c2f ? static_cast<std::size_t>(K.width) : 0);
         const int v_begin = rows.begin() * kTile, v_end = std::min(K.height, rows.end() * kTile);
         for (int v = v_begin; v < v_end; ++v) {
-            for (int u = 0; u < K.width; ++u) {
+            if (c2f)
+                FlatRow(mid.inv.data(), mid.nu, mid.nv, flat_.data(), v, K.width, interp.data());
+            for (int tx = 0; tx < ntx; ++tx) {
+                const int u0 = tx * kTile, u1 = std::min(K.width, u0 + kTile);
                 float z_lo, z_hi;
-                if (!tile_range(u, v, &z_lo, &z_hi)) continue;
-                float hit_z = 0;
-                if (!c2f) {
-                    hit_z = cast(t, u, v, z_lo, z_hi);
-                } else if (((u | v) & 1) == 0) {  // a point of the 2-pixel grid
-                    hit_z = mid.z[static_cast<std::size_t>(v >> 1) * nmu + (u >> 1)];
-                } else {
-                    float c[4], ci[4], au, av;
-                    std::size_t idx[4];
-                    cell(mid, u, v, c, ci, &au, &av, idx);
-                    const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
-                    bool flat = true;
-                    float inv = 0, wsum = 0;
-                    for (int i = 0; i < 4; ++i) {
-                        if (w[i] == 0.f) continue;
-                        flat = flat && flat_[idx[i]];
-                        inv += w[i] * ci[i];
-                        wsum += w[i];
-                    }
-                    if (flat) {
-                        hit_z = wsum / inv;
+                if (!tile_range(u0, v, &z_lo, &z_hi)) continue;
+                for (int u = u0; u < u1; ++u) {
+                    float hit_z = 0;
+                    if (!c2f) {
+                        hit_z = cast(t, u, v, z_lo, z_hi);
+                    } else if (((u | v) & 1) == 0) {  // a point of the 2-pixel grid
+                        hit_z = mid.z[static_cast<std::size_t>(v >> 1) * nmu + (u >> 1)];
+                    } else if (interp[u] > 0.f) {
+                        hit_z = interp[u];
                         ++n_interpolated;
                     } else {
+                        float c[4], ci[4], au, av;
+                        std::size_t idx[4];
+                        cell(mid, u, v, c, ci, &au, &av, idx);
                         hit_z = resolve(t, u, v, c, ci, au, av, z_lo, z_hi);
                     }
+                    if (!(hit_z > 0.f)) continue;
+                    out.depth(v, u) = hit_z;
+                    ++t.hits;
+                    if (options.normals || t.color) shade(t, u, v, hit_z);
                 }
-                if (!(hit_z > 0.f)) continue;
-                out.depth(v, u) = hit_z;
-                ++t.hits;
-                if (options.normals || t.color) shade(t, u, v, hit_z);
             }
         }
         interpolated.local() += n_interpolated;
