@@ -534,22 +534,25 @@ struct BandSolver {
         // The stopping test after iteration k needs a feasible pair (u in the box, |p| <= g):
         // steps k - 1 and k are plain, and a step's two halves always share their relaxation.
         const bool relaxed = rho_ != 1.f;
-        const auto is_check = [&](int k) {
+        const auto is_check = [&](std::int64_t k) {
             return k % o.check_every == 0 || k == o.max_iterations;
         };
         const int end = std::min(last, o.max_iterations);
         Kind kinds[kBlockIterations];
         for (int it = st.iterations + 1; it <= end;) {
             // A block of iterations up to the next stopping test (or `end`), at most run->block.
-            const int next_check = std::min(
-                (it + o.check_every - 1) / o.check_every * o.check_every, o.max_iterations);
-            const int block_end = std::min({end, next_check, it + run->block - 1});
+            // (64-bit: check_every and max_iterations may be as large as an int.)
+            const std::int64_t every = o.check_every;
+            const std::int64_t next_check =
+                std::min<std::int64_t>((it + every - 1) / every * every, o.max_iterations);
+            const int block_end = static_cast<int>(
+                std::min<std::int64_t>({end, next_check, std::int64_t{it} + run->block - 1}));
             for (int k = it; k <= block_end; ++k) {
                 const bool check = is_check(k);
                 Kind& kind = kinds[k - it];
                 kind.change = check && o.change_tolerance > 0.f;
                 kind.relax_dual = relaxed && !check && (k == 1 || !is_check(k - 1));
-                kind.relax_primal = relaxed && !check && !is_check(k + 1);
+                kind.relax_primal = relaxed && !check && !is_check(std::int64_t{k} + 1);
             }
             if (data) {
                 IterateBlock<true>(run->chunks, kinds, block_end - it + 1);
