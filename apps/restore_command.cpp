@@ -61,6 +61,9 @@ nlohmann::json ToJson(const TvInpaintOptions& o) {
             {"step_scale", o.step_scale},
             {"auto_step_factor", o.auto_step_factor},
             {"relaxation", o.relaxation},
+            {"step_adapt_ratio", o.step_adapt_ratio},
+            {"step_adapt_max_growth", o.step_adapt_max_growth},
+            {"step_adapt_min_gap", o.step_adapt_min_gap},
             {"max_iterations", o.max_iterations},
             {"gap_tolerance", o.gap_tolerance},
             {"change_tolerance", o.change_tolerance},
@@ -209,6 +212,7 @@ nlohmann::json RunRestore(const RestoreArgs& args) {
                       {"iterations", r.iterations},
                       {"energy", r.energy},
                       {"relative_gap", r.relative_gap},
+                      {"step_growth", r.step_growth},
                       {"converged", r.converged},
                       {"unfilled", r.unfilled_pixels},
                       {"ms", r.seconds * 1e3}});
@@ -289,6 +293,11 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
                 return std::string("must be a number strictly inside (0, 2), not " + v);
             },
             "in (0, 2)"));
+    cmd->add_option("--step-adapt-ratio", args->tv.step_adapt_ratio,
+                    "Adaptive steps: raise a component's primal / dual step ratio while its "
+                    "gap's node terms are below this fraction of its box terms (0 = fixed steps)")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
     cmd->add_option("--weights", *weight_kind, "Colour weights: rational|exponential")
         ->capture_default_str();
     cmd->add_option("--weight-s", args->weights.s, "Rational weights: gradient scale, levels/px")

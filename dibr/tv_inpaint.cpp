@@ -43,6 +43,7 @@
 namespace vantage {
 
 using dibr_internal::Band;
+using dibr_internal::BandComponent;
 using dibr_internal::BandInputs;
 
 std::string ToString(TvStepRule rule) {
@@ -85,6 +86,13 @@ void TvInpaintOptions::Validate() const {
     VANTAGE_CHECK_ARG(check_every > 0, "TvInpaintOptions::check_every = " << check_every);
     VANTAGE_CHECK_ARG(std::isfinite(auto_step_factor) && auto_step_factor > 0.f,
                       "TvInpaintOptions::auto_step_factor = " << auto_step_factor);
+    VANTAGE_CHECK_ARG(std::isfinite(step_adapt_ratio) && step_adapt_ratio >= 0.f,
+                      "TvInpaintOptions::step_adapt_ratio = " << step_adapt_ratio);
+    VANTAGE_CHECK_ARG(
+        std::isfinite(step_adapt_max_growth) && step_adapt_max_growth >= 1.f,
+        "TvInpaintOptions::step_adapt_max_growth = " << step_adapt_max_growth << ", need >= 1");
+    VANTAGE_CHECK_ARG(std::isfinite(step_adapt_min_gap) && step_adapt_min_gap >= 0.f,
+                      "TvInpaintOptions::step_adapt_min_gap = " << step_adapt_min_gap);
     VANTAGE_CHECK_ARG(batch_variables > 0,
                       "TvInpaintOptions::batch_variables = " << batch_variables);
     VANTAGE_CHECK_ARG(parallel_min_pixels > 0,
@@ -103,6 +111,7 @@ struct ComponentStats {
     double energy = 0, gap = 0;
     bool converged = false;
     int exact = 0;  // components solved without iterating
+    float step_growth = 1.f;  // largest growth of a component's step ratio (adaptive steps)
     std::int64_t variables = 0, iterated_variables = 0, stored = 0;
 };
 
@@ -117,6 +126,13 @@ struct BatchRun {
 
 // Iterations a band's row chunks run between two joins (at most; see IterateBlock).
 constexpr int kBlockIterations = 10;
+
+// Most a component's step ratio grows at one stopping test, and the least growth worth a pass
+// over its steps (see BandSolver::AdaptSteps). Smaller growths skipped: the same iteration
+// counts on the `bench restore` cases within 10%, and 320x180 view 0 0.07 ms faster on 2 threads
+// (each pass also moves the steps' cache lines to the thread that writes them).
+constexpr double kMaxStepGrowthPerTest = 2.0;
+constexpr float kMinStepGrowth = 1.5f;
 
 // Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
 inline double Huber(double r, double alpha) {
@@ -572,7 +588,93 @@ struct BandSolver {
             st.converged = (o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
                            change < o.change_tolerance;
             if (st.converged) return;
+            if (o.step_adapt_ratio > 0.f) AdaptSteps(o, run);
         }
+    }
+
+    // Adaptive steps. Late in a solve the gap's node terms (dual_gap over a component's dual
+    // spans) vanish while its box terms (primal_gap: |div p| times the distance to the box's
+    // far bound) decay slowly; a longer primal step lets u follow div p sooner. So a component
+    // whose node terms are below o.step_adapt_ratio of its box terms has its primal / dual step
+    // ratio raised by sqrt(ratio / (node / box)): by at most kMaxStepGrowthPerTest at a test and
+    // o.step_adapt_max_growth in all, and not for less than kMinStepGrowth. Raising the ratio
+    // raises the node terms, so the rule settles; it never lowers the ratio (lowering it too
+    // oscillated). Once the component's relative gap is below o.step_adapt_min_gap it goes back
+    // to its first steps and adapts no more (step_growth = -1): long primal steps carry the
+    // float rounding of div p into u. Sums in span order: thread-count independent.
+    void AdaptSteps(const TvInpaintOptions& o, BatchRun* run) {
+        const bool huber = o.huber_alpha > 0.f;
+        for (BandComponent& comp : b.components) {
+            if (comp.step_growth < 0.f) continue;  // settled
+            double nodes = 0, box = 0, energy = 0;
+            for (int j = b.row_dual[comp.row_begin]; j < b.row_dual[comp.row_end]; ++j) {
+                nodes += b.dual_gap[j];
+                energy += b.dual_energy[j];
+            }
+            for (int j = b.row_primal[comp.row_begin]; j < b.row_primal[comp.row_end]; ++j) {
+                box += b.primal_gap[j];
+                energy += b.primal_energy[j];
+            }
+            if (nodes + box < o.step_adapt_min_gap * energy) {  // back to the first steps
+                if (comp.step_growth != 1.f) {
+                    ScaleSteps(comp, 1.f / comp.step_growth, huber);
+                    comp.step_scale /= comp.step_growth;
+                }
+                comp.step_growth = -1.f;
+                continue;
+            }
+            if (!(box > 0.0) || !(nodes < o.step_adapt_ratio * box)) continue;
+            const double want =
+                nodes > 0.0 ? std::sqrt(o.step_adapt_ratio * box / nodes) : kMaxStepGrowthPerTest;
+            const auto m = static_cast<float>(std::min<double>(
+                {want, kMaxStepGrowthPerTest, o.step_adapt_max_growth / comp.step_growth}));
+            if (!(m >= kMinStepGrowth)) continue;
+            comp.step_growth *= m;
+            comp.step_scale *= m;
+            run->st.step_growth = std::max(run->st.step_growth, comp.step_growth);
+            ScaleSteps(comp, m, huber);
+        }
+    }
+
+    // tau x m, sigma / m (the product, hence the step condition, unchanged); the Huber shrink
+    // 1 / (1 + sigma alpha / g) and the data prox factors follow sigma and tau.
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void ScaleRange(
+        std::size_t i0, std::size_t i1, float m, bool huber, bool data) {
+        const float inv_m = 1.f / m;
+        float* __restrict tau = b.tau.data();
+        float* __restrict sx = b.sx.data();
+        float* __restrict sy = b.sy.data();
+        float* __restrict sh = b.shrink.data();
+        VANTAGE_IVDEP
+        for (std::size_t i = i0; i < i1; ++i) {
+            tau[i] *= m;
+            sx[i] *= inv_m;
+            sy[i] *= inv_m;
+        }
+        if (huber) {
+            // 1 / (1 + a / m) with a = 1 / sh - 1: m sh / (m sh + 1 - sh).
+            VANTAGE_IVDEP
+            for (std::size_t i = i0; i < i1; ++i) sh[i] = m * sh[i] / (m * sh[i] + (1.f - sh[i]));
+        }
+        if (!data) return;
+        float* __restrict c1 = b.c1.data();
+        const float* __restrict lam = b.lambda.data();
+        VANTAGE_IVDEP
+        for (std::size_t i = i0; i < i1; ++i) c1[i] = 1.f / (1.f + tau[i] * lam[i]);
+        for (int c = 0; c < C; ++c) {
+            float* __restrict c2 = b.c2.data() + c * n;
+            const float* __restrict f = b.f.data() + c * n;
+            VANTAGE_IVDEP
+            for (std::size_t i = i0; i < i1; ++i) c2[i] = tau[i] * lam[i] * f[i] * c1[i];
+        }
+    }
+
+    // On one thread: a parallel loop here cost 4x the pass (17 against 4 us for 20 000 pixels,
+    // 2 threads), the other thread being asleep or busy with other batches.
+    void ScaleSteps(const BandComponent& comp, float m, bool huber) {
+        ScaleRange(static_cast<std::size_t>(comp.storage_begin),
+                   static_cast<std::size_t>(comp.storage_begin + comp.stored), m, huber,
+                   !b.c1.empty());
     }
 };
 
@@ -1091,6 +1193,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
             res.gap += st.gap;
             res.converged = res.converged && st.converged;
             res.exact_components += st.exact;
+            res.step_growth = std::max(res.step_growth, st.step_growth);
             res.variable_pixels += st.variables;
             res.band_pixels += st.stored;
         }

@@ -61,6 +61,20 @@ struct TvInpaintOptions {
                                     // equivariant to scaling u. 0 = automatic per component:
                                     // auto_step_factor x the range of its boundary values
     float auto_step_factor = 0.3f;  // see step_scale, > 0
+    float step_adapt_ratio = 1e-3f;      // adaptive steps: at a stopping test, a component whose
+                                         // gap's node terms (the dual side) are below this fraction
+                                         // of its variables' box terms has its primal / dual step
+                                         // ratio raised by sqrt(this / (node / box)), at most 2x a
+                                         // test and step_adapt_max_growth overall, >= 0 (0 = fixed
+                                         // steps). On the eight `vantage bench restore` cases it
+                                         // took the iterations to the 1e-3 gap from 1200 to 680 and
+                                         // 540 (640x480) and from 1080 to 380 (cones), none more
+    float step_adapt_max_growth = 64.f;  // see step_adapt_ratio, >= 1
+    float step_adapt_min_gap = 3e-4f;    // a component whose relative gap falls below this goes
+                                         // back to its first steps and adapts no more: long
+                                         // primal steps carry the float rounding of div p into
+                                         // u, and their iterates met a tight gap further from
+                                         // the minimiser (tests to 1e-5 .. 1e-9), >= 0
     float relaxation = 1.9f;        // over-relaxation rho of the primal-dual step, in (0, 2): each
                                     // step moves (u, p) rho times the plain Chambolle-Pock step
                                     // (Condat 2013, Alg. 3.1); 1 = plain. The steps next to a
@@ -108,6 +122,8 @@ struct TvInpaintResult {
                                         // component met a stopping tolerance (or was exact)
     int components = 0;                 // connected components of unknown pixels
     int exact_components = 0;          // of those, solved without iterating (constant or one pixel)
+    float step_growth = 1.f;           // largest factor by which the adaptive steps raised a
+                                       // component's primal / dual step ratio (1: never)
     std::int64_t hole_pixels = 0;      // unknown pixels
     std::int64_t variable_pixels = 0;  // hole pixels + E
     std::int64_t band_pixels = 0;      // pixels stored for the band (variables + their ring)

@@ -80,6 +80,8 @@ struct BandComponent {
     float lo[kMaxChannels] = {}, hi[kMaxChannels] = {};  // box of the known values it sees
                                                          // (the maximum principle)
     float step_scale = 1.f;
+    float step_growth = 1.f;  // step_scale over its first value (adaptive steps; -1 once the
+                              // component is back at its first steps for good)
 };
 
 /// Inputs shared by all components of one call.

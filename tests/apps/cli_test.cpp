@@ -101,24 +101,65 @@ TEST(Cli, SynthMovedObjectFlagRecordsTheMove) {
     EXPECT_TRUE(still["moves"].empty());
 }
 
+// A 2-frame synthetic scene in dir, and the start of a `restore` command on its first frame
+// ("" if the scene could not be made).
+std::string RestoreOnSynth(const testing::TempDir& dir) {
+    const std::string scene = dir.file("scene");
+    if (Vantage("synth --out " + scene + " --frames 2 --size 64x48").code != 0) return "";
+    return "restore " + scene + " --frames 1 --quiet";
+}
+
+// Runs `common flags --out dir/name`; its summary.json, or null (with a failure) if it failed.
+nlohmann::json RestoreSummary(const testing::TempDir& dir,
+                              const std::string& common,
+                              const std::string& flags,
+                              const std::string& name) {
+    const CliRun r = Vantage(common + " " + flags + " --out " + dir.file(name));
+    EXPECT_EQ(r.code, 0) << flags << ": " << r.out;
+    if (r.code != 0) return nullptr;
+    std::ifstream in(dir.file(name) + "/summary.json");
+    return nlohmann::json::parse(in);
+}
+
+// Each bad value of the flag is a usage error (exit code 2) that names the flag.
+void ExpectRejected(const testing::TempDir& dir,
+                    const std::string& common,
+                    const std::string& flag,
+                    std::initializer_list<const char*> bad_values) {
+    for (const char* bad : bad_values) {
+        const CliRun r = Vantage(common + " " + flag + " " + bad + " --out " + dir.file("bad"));
+        EXPECT_EQ(r.code, 2) << flag << " " << bad;
+        EXPECT_NE(r.out.find(flag), std::string::npos) << r.out;
+    }
+}
+
 TEST(Cli, RestoreRelaxationFlagReachesTheSolverAndIsRangeChecked) {
     testing::TempDir dir;
-    const std::string scene = dir.file("scene");
-    ASSERT_EQ(Vantage("synth --out " + scene + " --frames 2 --size 64x48").code, 0);
-    const std::string common = "restore " + scene + " --frames 1 --quiet";
-    const CliRun plain = Vantage(common + " --relaxation 1 --out " + dir.file("plain"));
-    ASSERT_EQ(plain.code, 0) << plain.out;
-    std::ifstream in(dir.file("plain") + "/summary.json");
-    EXPECT_EQ(nlohmann::json::parse(in)["tv"]["relaxation"].get<float>(), 1.f);
-    ASSERT_EQ(Vantage(common + " --out " + dir.file("default")).code, 0);
-    std::ifstream in_default(dir.file("default") + "/summary.json");
-    EXPECT_EQ(nlohmann::json::parse(in_default)["tv"]["relaxation"].get<float>(),
-              TvInpaintOptions().relaxation);
-    for (const char* bad : {"0", "2", "-1", "many", "1.5x"}) {
-        const CliRun r = Vantage(common + " --relaxation " + bad + " --out " + dir.file("bad"));
-        EXPECT_EQ(r.code, 2) << bad;
-        EXPECT_NE(r.out.find("--relaxation"), std::string::npos) << r.out;
-    }
+    const std::string common = RestoreOnSynth(dir);
+    ASSERT_FALSE(common.empty());
+    const nlohmann::json plain = RestoreSummary(dir, common, "--relaxation 1", "plain");
+    ASSERT_FALSE(plain.is_null());
+    EXPECT_EQ(plain["tv"]["relaxation"].get<float>(), 1.f);
+    const nlohmann::json by_default = RestoreSummary(dir, common, "", "default");
+    ASSERT_FALSE(by_default.is_null());
+    EXPECT_EQ(by_default["tv"]["relaxation"].get<float>(), TvInpaintOptions().relaxation);
+    ExpectRejected(dir, common, "--relaxation", {"0", "2", "-1", "many", "1.5x"});
+}
+
+TEST(Cli, RestoreStepAdaptRatioFlagReachesTheSolverAndIsRangeChecked) {
+    testing::TempDir dir;
+    const std::string common = RestoreOnSynth(dir);
+    ASSERT_FALSE(common.empty());
+    const nlohmann::json fixed = RestoreSummary(dir, common, "--step-adapt-ratio 0", "fixed");
+    ASSERT_FALSE(fixed.is_null());
+    EXPECT_EQ(fixed["tv"]["step_adapt_ratio"].get<float>(), 0.f);
+    ASSERT_FALSE(fixed["frames"].empty());
+    for (const auto& f : fixed["frames"]) EXPECT_EQ(f["step_growth"].get<float>(), 1.f);
+    const nlohmann::json by_default = RestoreSummary(dir, common, "", "default");
+    ASSERT_FALSE(by_default.is_null());
+    EXPECT_EQ(by_default["tv"]["step_adapt_ratio"].get<float>(),
+              TvInpaintOptions().step_adapt_ratio);
+    ExpectRejected(dir, common, "--step-adapt-ratio", {"-1", "many"});
 }
 
 TEST(Cli, SolverCapFlagsReachTheViewSynthesis) {

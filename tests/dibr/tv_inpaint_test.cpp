@@ -705,15 +705,20 @@ TEST(TvInpaint, UnstableStepsAndBadOptionsRejected) {
     o.sigma = 0.3f;
     EXPECT_THROW(TvInpainter{o}, InvalidArgument);
     using Edit = void (*)(TvInpaintOptions&);
-    for (Edit bad : std::initializer_list<Edit>{[](TvInpaintOptions& x) { x.huber_alpha = -1; },
-                                                [](TvInpaintOptions& x) { x.lambda = NAN; },
-                                                [](TvInpaintOptions& x) { x.max_iterations = 0; },
-                                                [](TvInpaintOptions& x) { x.check_every = 0; },
-                                                [](TvInpaintOptions& x) { x.data_ring_px = 0; },
-                                                [](TvInpaintOptions& x) { x.gap_tolerance = -1; },
-                                                [](TvInpaintOptions& x) { x.relaxation = 0; },
-                                                [](TvInpaintOptions& x) { x.relaxation = 2; },
-                                                [](TvInpaintOptions& x) { x.relaxation = NAN; }}) {
+    for (Edit bad :
+         std::initializer_list<Edit>{[](TvInpaintOptions& x) { x.huber_alpha = -1; },
+                                     [](TvInpaintOptions& x) { x.lambda = NAN; },
+                                     [](TvInpaintOptions& x) { x.max_iterations = 0; },
+                                     [](TvInpaintOptions& x) { x.check_every = 0; },
+                                     [](TvInpaintOptions& x) { x.data_ring_px = 0; },
+                                     [](TvInpaintOptions& x) { x.gap_tolerance = -1; },
+                                     [](TvInpaintOptions& x) { x.relaxation = 0; },
+                                     [](TvInpaintOptions& x) { x.relaxation = 2; },
+                                     [](TvInpaintOptions& x) { x.relaxation = NAN; },
+                                     [](TvInpaintOptions& x) { x.step_adapt_ratio = -1; },
+                                     [](TvInpaintOptions& x) { x.step_adapt_ratio = INFINITY; },
+                                     [](TvInpaintOptions& x) { x.step_adapt_max_growth = 0.5f; },
+                                     [](TvInpaintOptions& x) { x.step_adapt_min_gap = NAN; }}) {
         TvInpaintOptions b;
         bad(b);
         EXPECT_THROW(TvInpainter{b}, InvalidArgument);
@@ -970,10 +975,11 @@ TEST(TvInpaint, RelaxedStepsReachTheOracleInFewerIterations) {
 }
 
 // The relative gap is the call's: a component of little energy (a blob in a gentle ramp) is
-// a hard problem on its own relative gap, but it stops once the gap summed over the call meets
-// the tolerance against the call's energy, so the call needs fewer iterations than that
-// component alone would (here it does not reach it in float within 20000 iterations), and the
-// reported relative gap still meets the tolerance.
+// a hard problem on its own relative gap with fixed steps, but it stops once the gap summed over
+// the call meets the tolerance against the call's energy, so the call needs fewer iterations
+// than that component alone would (here it does not reach it in float within 20000 fixed
+// steps), and the reported relative gap still meets the tolerance. (Adaptive steps solve that
+// component alone: AdaptiveStepsSolveTheGentleComponentAlone.)
 TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     std::mt19937 rng(360);
     const int w = 96, h = 48;
@@ -988,7 +994,8 @@ TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     o.huber_alpha = 0.02f;
     o.gap_tolerance = 1e-3f;
     o.max_iterations = 20000;
-    o.batch_variables = 1;  // each component its own batch
+    o.batch_variables = 1;     // each component its own batch
+    o.step_adapt_ratio = 0.f;  // fixed steps: the gentle component levels off alone
     const TvInpaintResult both = TvInpainter(o).Inpaint(f, (textured | gentle) == 0);
     const TvInpaintResult alone = TvInpainter(o).Inpaint(f, gentle == 0);
     ASSERT_EQ(both.components, 2);
@@ -1004,6 +1011,62 @@ TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     }
     EXPECT_EQ(one.iterations, both.iterations);
     EXPECT_EQ(MaxAbsDiff(one.image, both.image), 0.0);
+}
+
+// Adaptive steps (the default): the gentle component of the test above, alone, levels off
+// with fixed steps but meets the gap with its step ratio raised, and lands on its minimiser:
+// the slope (0.002 / px) is below Huber's alpha, so the energy is quadratic there and the
+// plane through the boundary is the exact solution (its discrete Laplacian is 0). One and two
+// threads give the same result.
+TEST(TvInpaint, AdaptiveStepsSolveTheGentleComponentAlone) {
+    const int w = 96, h = 48;
+    std::mt19937 rng(360);
+    cv::Mat1f f = RandomImage(w, h, &rng);
+    const auto plane = [](int x, int y) { return 2.f + 0.002f * x + 0.001f * y; };
+    for (int y = 0; y < h; ++y) {
+        for (int x = w / 2; x < w; ++x) f(y, x) = plane(x, y);
+    }
+    cv::Mat1b gentle = cv::Mat1b::zeros(h, w);
+    cv::circle(gentle, {72, 24}, 15, 255, -1);
+    TvInpaintOptions o;
+    o.huber_alpha = 0.02f;
+    o.gap_tolerance = 1e-3f;
+    o.max_iterations = 20000;
+    ASSERT_GT(o.step_adapt_ratio, 0.f);
+    const auto plane_error = [&](const cv::Mat1f& u) {
+        double e = 0;
+        for (int y = 0; y < h; ++y) {
+            for (int x = 0; x < w; ++x) {
+                if (gentle(y, x)) e = std::max(e, std::abs(double(u(y, x)) - plane(x, y)));
+            }
+        }
+        return e;
+    };
+    const TvInpaintResult adaptive = TvInpainter(o).Inpaint(f, gentle == 0);
+    TvInpaintOptions fixed_o = o;
+    fixed_o.step_adapt_ratio = 0.f;
+    fixed_o.max_iterations = 2000;
+    const TvInpaintResult fixed = TvInpainter(fixed_o).Inpaint(f, gentle == 0);
+    EXPECT_TRUE(adaptive.converged) << "relative gap " << adaptive.relative_gap;
+    EXPECT_LT(adaptive.iterations, 500);
+    EXPECT_GT(adaptive.step_growth, 2.f);
+    EXPECT_FALSE(fixed.converged) << fixed.iterations << " fixed steps";
+    EXPECT_EQ(fixed.step_growth, 1.f);
+    // Fixed steps are on the plane too (to 2e-7: push-pull starts close), but the gap of so
+    // small an energy stays at 3e-3 in float: they cannot certify it.
+    EXPECT_LT(plane_error(adaptive.image), 1e-4) << "adaptive";
+    TvInpaintResult one;
+    {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 1);
+        one = TvInpainter(o).Inpaint(f, gentle == 0);
+    }
+    EXPECT_EQ(one.iterations, adaptive.iterations);
+    EXPECT_EQ(MaxAbsDiff(one.image, adaptive.image), 0.0);
+    std::printf(
+        "adaptive: %d iterations, growth %.2f, plane error %.2e; fixed: %d iterations, "
+        "relative gap %.2e, plane error %.2e\n",
+        adaptive.iterations, adaptive.step_growth, plane_error(adaptive.image), fixed.iterations,
+        fixed.relative_gap, plane_error(fixed.image));
 }
 
 // The coarse-to-fine warm start keeps results independent of the thread count.
