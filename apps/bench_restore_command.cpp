@@ -185,6 +185,20 @@ cv::Mat1f FgsFill(const Case& c, double lambda, double sigma_color) {
     return out;
 }
 
+// Iteration cap of the runs to the gap tolerance (the 640x480 built-in cases need 540-700).
+constexpr int kToGapMaxIterations = 5000;
+
+nlohmann::json SolverJson(const TvInpaintResult& r) {
+    return {{"iterations", r.iterations},
+            {"relative_gap", r.relative_gap},
+            {"converged", r.converged},
+            {"components", r.components},
+            {"exact_components", r.exact_components},
+            {"band_pixels", r.band_pixels},
+            {"step_growth", r.step_growth},
+            {"solver_ms", r.seconds * 1e3}};
+}
+
 std::vector<MethodRun> RunMethods(const Case& c, int runs, bool with_tgv) {
     std::vector<MethodRun> out;
     const EdgeWeightOptions wo;
@@ -197,13 +211,22 @@ std::vector<MethodRun> RunMethods(const Case& c, int runs, bool with_tgv) {
             return cv::Mat1f(last.image);
         });
         m.params = "alpha " + std::to_string(tv.options().huber_alpha) + ", weights incl.";
-        m.extra = {{"iterations", last.iterations},
-                   {"relative_gap", last.relative_gap},
-                   {"converged", last.converged},
-                   {"components", last.components},
-                   {"exact_components", last.exact_components},
-                   {"band_pixels", last.band_pixels},
-                   {"solver_ms", last.seconds * 1e3}};
+        m.extra = SolverJson(last);
+        out.push_back(m);
+    }
+    {
+        // The speed target is at the 1e-3 gap: the same solve without the 400-iteration cap.
+        TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
+        o.max_iterations = kToGapMaxIterations;
+        TvInpainter tv(o);
+        TvInpaintResult last;
+        MethodRun m = Time("huber_to_gap", runs, c, [&] {
+            last = tv.RestoreDepth(c.input, ComputeEdgeWeights(c.color, wo));
+            return cv::Mat1f(last.image);
+        });
+        m.params = "alpha " + std::to_string(o.huber_alpha) + ", cap " +
+                   std::to_string(o.max_iterations) + ", weights incl.";
+        m.extra = SolverJson(last);
         out.push_back(m);
     }
     {
@@ -407,9 +430,12 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
     for (const Case& c : cases) {
         if (c.dataset != "builtin") continue;
         const cv::Mat1f g = ComputeEdgeWeights(c.color);
-        for (int threads : {1, 2}) {
+        for (const auto& [threads, cap] :
+             {std::pair{1, 0}, {2, 0}, {1, kToGapMaxIterations}, {2, kToGapMaxIterations}}) {
             tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-            TvInpainter tv(DefaultTvOptions(RestoreMethod::kHuber));
+            TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
+            if (cap > 0) o.max_iterations = cap;
+            TvInpainter tv(o);
             std::vector<double> solve_ms, weights_ms;
             TvInpaintResult r;
             for (int k = 0; k < args.runs; ++k) {
@@ -423,6 +449,7 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
             }
             speed.push_back({{"case", c.name},
                              {"threads", threads},
+                             {"max_iterations", o.max_iterations},
                              {"hole_fraction", r.hole_pixels / double(c.hole.total())},
                              {"restore_ms_median", Median(solve_ms)},
                              {"weights_ms_median", Median(weights_ms)},
@@ -476,7 +503,8 @@ std::string FormatBenchRestore(const nlohmann::json& j) {
     }
     os << "speed (huber, weights computed separately):\n";
     for (const auto& s : j["speed"]) {
-        os << "  " << s["case"].get<std::string>() << "  threads " << s["threads"] << "  holes "
+        os << "  " << s["case"].get<std::string>() << "  threads " << s["threads"] << "  cap "
+           << std::setw(4) << s["max_iterations"] << "  holes "
            << 100 * s["hole_fraction"].get<double>() << "%  restore " << std::setprecision(2)
            << s["restore_ms_median"].get<double>() << " ms  weights "
            << s["weights_ms_median"].get<double>() << " ms  it " << s["iterations"] << "  gap "

@@ -197,11 +197,12 @@ json RestorePlot(const json& t) {
     for (const json& m : t.at("methods")) {
         const std::string name = m["method"].get<std::string>();
         const bool peer = m.at("peer").get<bool>();
-        const std::string shown = name == "cv_inpaint_ns"      ? "OpenCV inpaint Navier-Stokes"
-                                  : name == "cv_inpaint_telea" ? "OpenCV inpaint Telea"
-                                  : name == "fgs_normalized_conv"
-                                      ? "OpenCV FGS normalized convolution"
-                                      : "vantage " + name + " (default)";
+        const std::string shown =
+            name == "cv_inpaint_ns"         ? "OpenCV inpaint Navier-Stokes"
+            : name == "cv_inpaint_telea"    ? "OpenCV inpaint Telea"
+            : name == "fgs_normalized_conv" ? "OpenCV FGS normalized convolution"
+            : name == "huber_to_gap"        ? "vantage huber to the 1e-3 gap (no 400-iteration cap)"
+                                            : "vantage " + name + " (default)";
         series.push_back(
             {{"name", shown},
              {"peer", peer},
