@@ -842,13 +842,21 @@ void ValidateInputs(const cv::Mat& image,
     const auto check_row = [&](int y, bool report) {
         const float* v = image.ptr<float>(y);
         const std::uint8_t* k = known[y];
-        bool ok = true;
         int unknown = 0;
-        for (int x = 0; x < image.cols; ++x) {
-            unknown += k[x] == 0;
-            for (int c = 0; c < C; ++c) {
-                const float s = v[x * C + c];
-                ok &= (k[x] == 0) | ((s - s) == 0.f);  // s - s is NaN for NaN and inf
+        for (int x = 0; x < image.cols; ++x) unknown += k[x] == 0;
+        // Every value finite (s - s is NaN for NaN and inf), known or not: one float loop that
+        // vectorizes; only a row holding a non-finite value looks at which pixels are known.
+        const int n = image.cols * C;
+        int finite = 1;
+        for (int i = 0; i < n; ++i) finite &= (v[i] - v[i]) == 0.f;
+        bool ok = finite != 0;
+        if (!ok) {
+            ok = true;
+            for (int x = 0; x < image.cols; ++x) {
+                for (int c = 0; c < C; ++c) {
+                    const float s = v[x * C + c];
+                    ok &= (k[x] == 0) | ((s - s) == 0.f);
+                }
             }
         }
         if (!ok && report) {
@@ -864,7 +872,7 @@ void ValidateInputs(const cv::Mat& image,
         if (!weights.empty()) {
             const float* w = weights[y];
             bool wok = true;
-            for (int x = 0; x < image.cols; ++x) wok &= w[x] >= 0.f && w[x] <= FLT_MAX;
+            for (int x = 0; x < image.cols; ++x) wok &= (w[x] >= 0.f) & (w[x] <= FLT_MAX);
             if (!wok && report) {
                 for (int x = 0; x < image.cols; ++x) {
                     VANTAGE_CHECK_ARG(
