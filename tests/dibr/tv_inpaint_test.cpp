@@ -424,27 +424,55 @@ TEST(TvInpaint, ColourCoupledChannelsEqualFullImageOracle) {
     for (int c = 0; c < 3; ++c) EXPECT_LT(MaxAbsDiff(out[c], ref[c]), 1e-4) << "channel " << c;
 }
 
+// f with a data term (lambda 20 on a 2-pixel ring, Huber alpha 0.05) over the given holes: the
+// oracle's solution and options that solve it to a 1e-6 gap (float iterates reach ~1e-7).
+struct DataTermProblem {
+    testing::ReferenceTvProblem pr;
+    cv::Mat1f ref;
+    TvInpaintOptions options;
+    DataTermProblem(const cv::Mat1f& f, const cv::Mat1b& hole) {
+        pr.f = {f};
+        pr.known = hole == 0;
+        pr.alpha = 0.05f;
+        pr.lambda = 20.f;
+        pr.ring = 2;
+        ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
+        options = Tight(pr.alpha);
+        options.lambda = pr.lambda;
+        options.data_ring_px = pr.ring;
+        options.gap_tolerance = 1e-6f;
+        options.max_iterations = 50000;
+    }
+};
+
 TEST(TvInpaint, DataTermEqualsFullImageOracle) {
     std::mt19937 rng(8);
     const cv::Mat1f f = RandomImage(24, 18, &rng);
-    const cv::Mat1b hole = RandomHoles(24, 18, &rng, 2);
-    testing::ReferenceTvProblem pr;
-    pr.f = {f};
-    pr.known = hole == 0;
-    pr.alpha = 0.05f;
-    pr.lambda = 20.f;
-    pr.ring = 2;
-    const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
-    TvInpaintOptions o = Tight(pr.alpha);
-    o.lambda = pr.lambda;
-    o.data_ring_px = pr.ring;
-    o.gap_tolerance = 1e-6f;  // float iterates reach ~1e-7
-    o.max_iterations = 50000;
-    TvInpainter tv(o);
-    const TvInpaintResult r = tv.Inpaint(f, pr.known);
+    const DataTermProblem p(f, RandomHoles(24, 18, &rng, 2));
+    const TvInpaintResult r = TvInpainter(p.options).Inpaint(f, p.pr.known);
     EXPECT_TRUE(r.converged);
     EXPECT_GT(r.variable_pixels, r.hole_pixels);  // the ring E is variable too
-    EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
+    EXPECT_LT(MaxAbsDiff(r.image, p.ref), 1e-4);
+}
+
+// Adaptive steps with the data term: a component grown to long primal steps keeps its data prox
+// factors (1 / (1 + tau lambda), ...) consistent with tau, so it reaches the oracle's minimiser
+// even when it never goes back to its first steps (step_adapt_min_gap = 0). Stale factors end
+// 0.29 away; a Huber shrink left at the first steps fails this and eight other oracle tests.
+TEST(TvInpaint, AdaptiveStepsKeepTheDataTermsProxAndReachTheOracle) {
+    std::mt19937 rng(12);
+    const cv::Mat1f f = RandomImage(40, 32, &rng);
+    cv::Mat1b hole = cv::Mat1b::zeros(f.size());
+    cv::ellipse(hole, {20, 16}, {12, 8}, 30.0, 0, 360, 255, -1);
+    DataTermProblem p(f, hole);
+    p.options.step_adapt_min_gap = 0.f;
+    const TvInpaintResult r = TvInpainter(p.options).Inpaint(f, p.pr.known);
+    std::printf(
+        "data term, adaptive: growth %.2f, %d iterations, relative gap %.2e, max diff %.2e\n",
+        r.step_growth, r.iterations, r.relative_gap, MaxAbsDiff(r.image, p.ref));
+    EXPECT_TRUE(r.converged) << "relative gap " << r.relative_gap;
+    EXPECT_GT(r.step_growth, 1.f);
+    EXPECT_LT(MaxAbsDiff(r.image, p.ref), 1e-4);
 }
 
 TEST(TvInpaint, SinglePixelHoleSolvedDirectlyEqualsOracle) {
