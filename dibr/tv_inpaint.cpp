@@ -656,17 +656,7 @@ struct BandSolver {
             VANTAGE_IVDEP
             for (std::size_t i = i0; i < i1; ++i) sh[i] = m * sh[i] / (m * sh[i] + (1.f - sh[i]));
         }
-        if (!data) return;
-        float* __restrict c1 = b.c1.data();
-        const float* __restrict lam = b.lambda.data();
-        VANTAGE_IVDEP
-        for (std::size_t i = i0; i < i1; ++i) c1[i] = 1.f / (1.f + tau[i] * lam[i]);
-        for (int c = 0; c < C; ++c) {
-            float* __restrict c2 = b.c2.data() + c * n;
-            const float* __restrict f = b.f.data() + c * n;
-            VANTAGE_IVDEP
-            for (std::size_t i = i0; i < i1; ++i) c2[i] = tau[i] * lam[i] * f[i] * c1[i];
-        }
+        if (data) dibr_internal::SetDataProx(&b, i0, i1);
     }
 
     // On one thread: a parallel loop here cost 4x the pass (17 against 4 us for 20 000 pixels,

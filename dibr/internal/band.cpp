@@ -533,6 +533,19 @@ bool AppendComponent(const BandInputs& in,
     return true;
 }
 
+void SetDataProx(Band* band, std::size_t i0, std::size_t i1) {
+    const std::size_t n = static_cast<std::size_t>(band->size);
+    const float* const tau = band->tau.data();
+    const float* const lam = band->lambda.data();
+    float* const c1 = band->c1.data();
+    for (std::size_t i = i0; i < i1; ++i) c1[i] = 1.f / (1.f + tau[i] * lam[i]);
+    for (int c = 0; c < band->channels; ++c) {
+        float* const c2 = band->c2.data() + c * n;
+        const float* const f = band->f.data() + c * n;
+        for (std::size_t i = i0; i < i1; ++i) c2[i] = tau[i] * lam[i] * f[i] * c1[i];
+    }
+}
+
 void Finalize(float step_scale,
               float scale_factor,
               float tau0,
@@ -590,14 +603,8 @@ void Finalize(float step_scale,
                 band->tau[i] *= ts;
                 band->shrink[i] = 1.f / (1.f + band->shrink[i] * ka);
                 band->lambda[i] *= lambda;
-                if (data) {
-                    const float tl = band->tau[i] * band->lambda[i];
-                    band->c1[i] = 1.f / (1.f + tl);
-                    for (int c = 0; c < C; ++c) {
-                        band->c2[c * n + i] = tl * band->f[c * n + i] * band->c1[i];
-                    }
-                }
             }
+            if (data) SetDataProx(band, j0, j1);
         });
         // The kernels iterate only runs of active nodes and of variables: a piece holds more
         // than its variables (their rings, and gaps up to kMergeGap). Runs at most kMergeGap apart

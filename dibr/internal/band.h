@@ -169,6 +169,11 @@ void Finalize(float step_scale,
               Band* band,
               std::int64_t parallel_min_pixels = std::numeric_limits<std::int64_t>::max());
 
+/// The data-term prox factors of storage [i0, i1) from its steps and data weights (the primal
+/// step of a known variable is u = v c1 + c2): c1 = 1 / (1 + tau lambda), c2 = tau lambda f c1.
+/// Finalize sets them; call again after changing tau. Needs a band laid out with the data term.
+void SetDataProx(Band* band, std::size_t i0, std::size_t i1);
+
 /// Writes the band's variables into out (same type as the input image).
 void WriteBack(const Band& band, cv::Mat* out);
 
