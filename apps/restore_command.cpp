@@ -64,6 +64,7 @@ nlohmann::json ToJson(const TvInpaintOptions& o) {
             {"step_adapt_ratio", o.step_adapt_ratio},
             {"step_adapt_max_growth", o.step_adapt_max_growth},
             {"step_adapt_min_gap", o.step_adapt_min_gap},
+            {"dual_repair_trigger", o.dual_repair_trigger},
             {"max_iterations", o.max_iterations},
             {"gap_tolerance", o.gap_tolerance},
             {"change_tolerance", o.change_tolerance},
@@ -296,6 +297,12 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
     cmd->add_option("--step-adapt-ratio", args->tv.step_adapt_ratio,
                     "Adaptive steps: raise a component's primal / dual step ratio while its "
                     "gap's node terms are below this fraction of its box terms (0 = fixed steps)")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--dual-repair-trigger", args->tv.dual_repair_trigger,
+                    "A stopping test whose gap is within this factor of the tolerance also takes "
+                    "the gap at the dual with its divergence routed to the known pixels, and "
+                    "keeps the smaller (0 = the iterate's own dual only)")
         ->capture_default_str()
         ->check(CLI::NonNegativeNumber);
     cmd->add_option("--weights", *weight_kind, "Colour weights: rational|exponential")

@@ -5,6 +5,7 @@ vantage_add_library(NAME dibr
     tgv_inpaint.cpp
     internal/band.cpp
     internal/components.cpp
+    internal/dual_repair.cpp
     viewpoint.cpp
     depth_mesh_warp.cpp
     disocclusion.cpp

@@ -17,6 +17,7 @@
 
 #include "dibr/internal/band.h"
 #include "dibr/internal/components.h"
+#include "dibr/internal/dual_repair.h"
 
 #if defined(__GNUC__) && !defined(__clang__)
 #define VANTAGE_IVDEP _Pragma("GCC ivdep")
@@ -93,6 +94,8 @@ void TvInpaintOptions::Validate() const {
         "TvInpaintOptions::step_adapt_max_growth = " << step_adapt_max_growth << ", need >= 1");
     VANTAGE_CHECK_ARG(std::isfinite(step_adapt_min_gap) && step_adapt_min_gap >= 0.f,
                       "TvInpaintOptions::step_adapt_min_gap = " << step_adapt_min_gap);
+    VANTAGE_CHECK_ARG(std::isfinite(dual_repair_trigger) && dual_repair_trigger >= 0.f,
+                      "TvInpaintOptions::dual_repair_trigger = " << dual_repair_trigger);
     VANTAGE_CHECK_ARG(batch_variables > 0,
                       "TvInpaintOptions::batch_variables = " << batch_variables);
     VANTAGE_CHECK_ARG(parallel_min_pixels > 0,
@@ -122,6 +125,10 @@ struct BatchRun {
     bool parallel = false;    // the band runs its loops in parallel
     bool active = false;      // still iterating
     int block = 1;            // iterations per fork and join of the parallel sweep
+    dibr_internal::DualRepair repair;  // the second certificate's graph and dual
+    // Per component at the last stopping test: the gap's node terms, box terms and energy
+    // at the iterate's own dual (what the adaptive steps compare).
+    std::vector<double> comp_nodes, comp_box, comp_energy;
 };
 
 // Iterations a band's row chunks run between two joins (at most; see IterateBlock).
@@ -537,6 +544,7 @@ struct BandSolver {
         for (std::size_t c = 0; c + 1 < run->chunks.size(); ++c)
             run->block = std::min(run->block, (run->chunks[c + 1] - run->chunks[c]) / 2);
         run->block = std::max(run->block, 1);
+        run->repair.prepared = false;
     }
 
     // Runs the iterations up to and including iteration `last` (or max_iterations), taking
@@ -585,10 +593,24 @@ struct BandSolver {
                                      ? *std::max_element(b.span_change.begin(), b.span_change.end())
                                      : 0.f;
             Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap);
-            st.converged = (o.gap_tolerance > 0.f && st.gap <= o.gap_tolerance * st.energy) ||
-                           change < o.change_tolerance;
+            const double tol = o.gap_tolerance * st.energy;
+            st.converged = (o.gap_tolerance > 0.f && st.gap <= tol) || change < o.change_tolerance;
             if (st.converged) return;
-            if (o.step_adapt_ratio > 0.f) AdaptSteps(o, run);
+            const bool adapt = o.step_adapt_ratio > 0.f;
+            if (adapt) ComponentTerms(run);
+            // Near the tolerance, the gap at the repaired dual too (dual_repair.h): another
+            // upper bound of the same energy error; the smaller one is the certificate.
+            if (o.gap_tolerance > 0.f && st.gap <= o.dual_repair_trigger * tol) {
+                if (!run->repair.prepared) dibr_internal::PrepareDualRepair(b, &run->repair);
+                dibr_internal::RepairDual(&b, &run->repair);
+                double energy = 0, gap = 0;
+                Gap(run->parallel, data, o.huber_alpha, &energy, &gap);
+                dibr_internal::UndoDualRepair(&b, &run->repair);
+                st.gap = std::min(st.gap, gap);
+                st.converged = st.gap <= tol;
+                if (st.converged) return;
+            }
+            if (adapt) AdaptSteps(o, run);
         }
     }
 
@@ -602,10 +624,15 @@ struct BandSolver {
     // oscillated). Once the component's relative gap is below o.step_adapt_min_gap it goes back
     // to its first steps and adapts no more (step_growth = -1): long primal steps carry the
     // float rounding of div p into u. Sums in span order: thread-count independent.
-    void AdaptSteps(const TvInpaintOptions& o, BatchRun* run) {
-        const bool huber = o.huber_alpha > 0.f;
-        for (BandComponent& comp : b.components) {
-            if (comp.step_growth < 0.f) continue;  // settled
+    // Each component's node terms, box terms and energy of the gap just taken (at the
+    // iterate's dual), summed in span order, for AdaptSteps.
+    void ComponentTerms(BatchRun* run) const {
+        const std::size_t nc = b.components.size();
+        run->comp_nodes.assign(nc, 0.0);
+        run->comp_box.assign(nc, 0.0);
+        run->comp_energy.assign(nc, 0.0);
+        for (std::size_t ci = 0; ci < nc; ++ci) {
+            const BandComponent& comp = b.components[ci];
             double nodes = 0, box = 0, energy = 0;
             for (int j = b.row_dual[comp.row_begin]; j < b.row_dual[comp.row_end]; ++j) {
                 nodes += b.dual_gap[j];
@@ -615,6 +642,19 @@ struct BandSolver {
                 box += b.primal_gap[j];
                 energy += b.primal_energy[j];
             }
+            run->comp_nodes[ci] = nodes;
+            run->comp_box[ci] = box;
+            run->comp_energy[ci] = energy;
+        }
+    }
+
+    void AdaptSteps(const TvInpaintOptions& o, BatchRun* run) {
+        const bool huber = o.huber_alpha > 0.f;
+        for (std::size_t ci = 0; ci < b.components.size(); ++ci) {
+            BandComponent& comp = b.components[ci];
+            if (comp.step_growth < 0.f) continue;  // settled
+            const double nodes = run->comp_nodes[ci], box = run->comp_box[ci],
+                         energy = run->comp_energy[ci];
             if (nodes + box < o.step_adapt_min_gap * energy) {  // back to the first steps
                 if (comp.step_growth != 1.f) {
                     ScaleSteps(comp, 1.f / comp.step_growth, huber);

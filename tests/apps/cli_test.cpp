@@ -162,6 +162,20 @@ TEST(Cli, RestoreStepAdaptRatioFlagReachesTheSolverAndIsRangeChecked) {
     ExpectRejected(dir, common, "--step-adapt-ratio", {"-1", "many"});
 }
 
+TEST(Cli, RestoreDualRepairTriggerFlagReachesTheSolverAndIsRangeChecked) {
+    testing::TempDir dir;
+    const std::string common = RestoreOnSynth(dir);
+    ASSERT_FALSE(common.empty());
+    const nlohmann::json own = RestoreSummary(dir, common, "--dual-repair-trigger 0", "own");
+    ASSERT_FALSE(own.is_null());
+    EXPECT_EQ(own["tv"]["dual_repair_trigger"].get<float>(), 0.f);
+    const nlohmann::json by_default = RestoreSummary(dir, common, "", "default");
+    ASSERT_FALSE(by_default.is_null());
+    EXPECT_EQ(by_default["tv"]["dual_repair_trigger"].get<float>(),
+              TvInpaintOptions().dual_repair_trigger);
+    ExpectRejected(dir, common, "--dual-repair-trigger", {"-1", "many"});
+}
+
 TEST(Cli, SolverCapFlagsReachTheViewSynthesis) {
     testing::TempDir dir;
     const std::string scene = dir.file("scene");

@@ -466,6 +466,9 @@ TEST(TvInpaint, AdaptiveStepsKeepTheDataTermsProxAndReachTheOracle) {
     cv::ellipse(hole, {20, 16}, {12, 8}, 30.0, 0, 360, 255, -1);
     DataTermProblem p(f, hole);
     p.options.step_adapt_min_gap = 0.f;
+    // The repaired dual certifies 1e-6 while u is still 1.8e-4 from the minimiser (the gap
+    // bounds the energy, not u): a tighter tolerance for the distance asked below.
+    p.options.gap_tolerance = 3e-7f;
     const TvInpaintResult r = TvInpainter(p.options).Inpaint(f, p.pr.known);
     std::printf(
         "data term, adaptive: growth %.2f, %d iterations, relative gap %.2e, max diff %.2e\n",
@@ -898,10 +901,11 @@ struct EllipseHoleProblem {
         pr.alpha = 0.05f;
         ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
     }
-    // Tight options reaching the oracle (float iterates level off at a gap of ~1e-5).
+    // Tight options reaching the oracle (with the iterate's own dual the gap levels off at
+    // ~1e-5 in float; the repaired dual certifies 3e-5 up to 1.2e-4 from the minimiser).
     TvInpaintOptions Options() const {
         TvInpaintOptions o = Tight(pr.alpha);
-        o.gap_tolerance = 3e-5f;
+        o.gap_tolerance = 1e-5f;
         o.max_iterations = 50000;
         return o;
     }
@@ -1006,8 +1010,9 @@ TEST(TvInpaint, RelaxedStepsReachTheOracleInFewerIterations) {
 // a hard problem on its own relative gap with fixed steps, but it stops once the gap summed over
 // the call meets the tolerance against the call's energy, so the call needs fewer iterations
 // than that component alone would (here it does not reach it in float within 20000 fixed
-// steps), and the reported relative gap still meets the tolerance. (Adaptive steps solve that
-// component alone: AdaptiveStepsSolveTheGentleComponentAlone.)
+// steps), and the reported relative gap still meets the tolerance. (Adaptive steps and the
+// repaired dual each solve that component alone: AdaptiveStepsSolveTheGentleComponentAlone,
+// TheRepairedDualCertifiesTheGentleComponent.)
 TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     std::mt19937 rng(360);
     const int w = 96, h = 48;
@@ -1022,8 +1027,9 @@ TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     o.huber_alpha = 0.02f;
     o.gap_tolerance = 1e-3f;
     o.max_iterations = 20000;
-    o.batch_variables = 1;     // each component its own batch
-    o.step_adapt_ratio = 0.f;  // fixed steps: the gentle component levels off alone
+    o.batch_variables = 1;        // each component its own batch
+    o.step_adapt_ratio = 0.f;     // fixed steps and the iterate's own dual: the gentle
+    o.dual_repair_trigger = 0.f;  // component levels off alone
     const TvInpaintResult both = TvInpainter(o).Inpaint(f, (textured | gentle) == 0);
     const TvInpaintResult alone = TvInpainter(o).Inpaint(f, gentle == 0);
     ASSERT_EQ(both.components, 2);
@@ -1041,35 +1047,53 @@ TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     EXPECT_EQ(MaxAbsDiff(one.image, both.image), 0.0);
 }
 
-// Adaptive steps (the default): the gentle component of the test above, alone, levels off
-// with fixed steps but meets the gap with its step ratio raised, and lands on its minimiser:
-// the slope (0.002 / px) is below Huber's alpha, so the energy is quadratic there and the
-// plane through the boundary is the exact solution (its discrete Laplacian is 0). One and two
-// threads give the same result.
-TEST(TvInpaint, AdaptiveStepsSolveTheGentleComponentAlone) {
-    const int w = 96, h = 48;
-    std::mt19937 rng(360);
-    cv::Mat1f f = RandomImage(w, h, &rng);
-    const auto plane = [](int x, int y) { return 2.f + 0.002f * x + 0.001f * y; };
-    for (int y = 0; y < h; ++y) {
-        for (int x = w / 2; x < w; ++x) f(y, x) = plane(x, y);
+// The gentle component of the test above, alone: a disc hole in a plane of slope 0.002 / px
+// (below Huber's alpha, so the energy is quadratic there and the plane through the boundary is
+// the exact solution: its discrete Laplacian is 0), with the random image to its left.
+struct GentleProblem {
+    static constexpr int w = 96, h = 48;
+    cv::Mat1f f;
+    cv::Mat1b gentle;  // the hole
+    static float Plane(int x, int y) { return 2.f + 0.002f * x + 0.001f * y; }
+    GentleProblem() {
+        std::mt19937 rng(360);
+        f = RandomImage(w, h, &rng);
+        for (int y = 0; y < h; ++y) {
+            for (int x = w / 2; x < w; ++x) f(y, x) = Plane(x, y);
+        }
+        gentle = cv::Mat1b::zeros(h, w);
+        cv::circle(gentle, {72, 24}, 15, 255, -1);
     }
-    cv::Mat1b gentle = cv::Mat1b::zeros(h, w);
-    cv::circle(gentle, {72, 24}, 15, 255, -1);
-    TvInpaintOptions o;
-    o.huber_alpha = 0.02f;
-    o.gap_tolerance = 1e-3f;
-    o.max_iterations = 20000;
-    ASSERT_GT(o.step_adapt_ratio, 0.f);
-    const auto plane_error = [&](const cv::Mat1f& u) {
+    // max |u - plane| over the hole.
+    double PlaneError(const cv::Mat1f& u) const {
         double e = 0;
         for (int y = 0; y < h; ++y) {
             for (int x = 0; x < w; ++x) {
-                if (gentle(y, x)) e = std::max(e, std::abs(double(u(y, x)) - plane(x, y)));
+                if (gentle(y, x)) e = std::max(e, std::abs(double(u(y, x)) - Plane(x, y)));
             }
         }
         return e;
-    };
+    }
+    static TvInpaintOptions Options() {
+        TvInpaintOptions o;
+        o.huber_alpha = 0.02f;
+        o.gap_tolerance = 1e-3f;
+        return o;
+    }
+};
+
+// Adaptive steps (the default): the gentle component alone levels off with fixed steps and the
+// iterate's own dual but meets the gap with its step ratio raised, and lands on its minimiser,
+// the plane. One and two threads give the same result.
+TEST(TvInpaint, AdaptiveStepsSolveTheGentleComponentAlone) {
+    const GentleProblem p;
+    const cv::Mat1f& f = p.f;
+    const cv::Mat1b& gentle = p.gentle;
+    TvInpaintOptions o = GentleProblem::Options();
+    o.max_iterations = 20000;
+    o.dual_repair_trigger = 0.f;  // the iterate's own dual (the repaired one: the test below)
+    ASSERT_GT(o.step_adapt_ratio, 0.f);
+    const auto plane_error = [&](const cv::Mat1f& u) { return p.PlaneError(u); };
     const TvInpaintResult adaptive = TvInpainter(o).Inpaint(f, gentle == 0);
     TvInpaintOptions fixed_o = o;
     fixed_o.step_adapt_ratio = 0.f;
@@ -1095,6 +1119,104 @@ TEST(TvInpaint, AdaptiveStepsSolveTheGentleComponentAlone) {
         "relative gap %.2e, plane error %.2e\n",
         adaptive.iterations, adaptive.step_growth, plane_error(adaptive.image), fixed.iterations,
         fixed.relative_gap, plane_error(fixed.image));
+}
+
+// Energy of the whole image, sum g h_alpha(|grad u|) with the channels coupled (Frobenius norm;
+// forward differences, Neumann; g = 1 when empty), in double: the terms that do not touch the
+// unknowns are the same for every u.
+double ImageEnergy(const std::vector<cv::Mat1f>& u, const cv::Mat1f& g, double alpha) {
+    double e = 0;
+    const int W = u[0].cols, H = u[0].rows;
+    for (int y = 0; y < H; ++y) {
+        for (int x = 0; x < W; ++x) {
+            double r2 = 0;
+            for (const cv::Mat1f& c : u) {
+                const double dx = x + 1 < W ? double(c(y, x + 1)) - c(y, x) : 0.0;
+                const double dy = y + 1 < H ? double(c(y + 1, x)) - c(y, x) : 0.0;
+                r2 += dx * dx + dy * dy;
+            }
+            const double r = std::sqrt(r2);
+            const double h = alpha > 0 && r <= alpha ? r * r / (2 * alpha) : r - alpha / 2;
+            e += (g.empty() ? 1.0 : g(y, x)) * h;
+        }
+    }
+    return e;
+}
+
+// The repaired dual (dual_repair.h) on the gentle component: with fixed steps the iterate's own
+// dual cannot certify it within 2000 iterations (the test above), the repaired one can, on the
+// plane (the exact minimiser: the slope is below alpha, the energy quadratic there).
+TEST(TvInpaint, TheRepairedDualCertifiesTheGentleComponent) {
+    const GentleProblem p;
+    TvInpaintOptions o = GentleProblem::Options();
+    o.max_iterations = 2000;
+    o.step_adapt_ratio = 0.f;
+    ASSERT_GT(o.dual_repair_trigger, 0.f);
+    const TvInpaintResult r = TvInpainter(o).Inpaint(p.f, p.gentle == 0);
+    EXPECT_TRUE(r.converged) << "relative gap " << r.relative_gap;
+    EXPECT_LT(r.iterations, 500);
+    EXPECT_LT(p.PlaneError(r.image), 1e-4);
+    std::printf("repaired dual, fixed steps: %d iterations, relative gap %.3e\n", r.iterations,
+                r.relative_gap);
+}
+
+// The repair only certifies: it never changes an iterate (its dual is put back), its gap is
+// below the iterate's own, and it bounds the energy error against the oracle's minimiser.
+// Repairing at every stopping test (trigger 1e15) of 1- and 3-channel problems, with and
+// without the data term, stopped by the iteration cap.
+TEST(TvInpaint, TheRepairedDualChangesNoIterateAndBoundsTheEnergyError) {
+    std::mt19937 rng(370);
+    const EllipseHoleProblem p(&rng, 40.0);
+    cv::Mat1b ring;  // the data term's ring E: known pixels within 2 of the hole
+    cv::dilate(p.pr.known == 0, ring, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+    ring &= p.pr.known;
+    for (const bool data : {false, true}) {
+        for (const int channels : {1, 3}) {
+            SCOPED_TRACE(::testing::Message() << "data " << data << ", channels " << channels);
+            std::vector<cv::Mat1f> ch(channels);
+            for (int c = 0; c < channels; ++c) ch[c] = p.f + 0.3f * c * p.g;
+            cv::Mat img;
+            cv::merge(ch, img);
+            testing::ReferenceTvProblem pr = p.pr;
+            pr.f = ch;
+            if (data) pr.lambda = 20.f;
+            const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(pr, 10000, 0.35f, 0.35f);
+            // The energy: Huber TV plus lambda / 2 |u - f|^2 on the ring.
+            const auto energy = [&](const std::vector<cv::Mat1f>& u) {
+                double e = ImageEnergy(u, p.g, pr.alpha);
+                for (int c = 0; c < channels; ++c) {
+                    for (int y = 0; y < ring.rows; ++y) {
+                        for (int x = 0; x < ring.cols; ++x) {
+                            const double d = double(u[c](y, x)) - ch[c](y, x);
+                            if (ring(y, x)) e += 0.5 * pr.lambda * d * d;
+                        }
+                    }
+                }
+                return e;
+            };
+            TvInpaintOptions o = Tight(pr.alpha);
+            o.lambda = pr.lambda;
+            o.gap_tolerance = 1e-9f;
+            for (const int iterations : {40, 120}) {
+                o.max_iterations = iterations;
+                o.dual_repair_trigger = 0.f;
+                const TvInpaintResult own = TvInpainter(o).Inpaint(img, pr.known, p.g);
+                o.dual_repair_trigger = 1e15f;
+                const TvInpaintResult repaired = TvInpainter(o).Inpaint(img, pr.known, p.g);
+                EXPECT_EQ(MaxAbsDiff(own.image, repaired.image), 0.0) << iterations;
+                EXPECT_EQ(own.energy, repaired.energy);
+                std::vector<cv::Mat1f> out;
+                cv::split(repaired.image, out);
+                // E(ref) >= min E: the error against it is at most the error against min E.
+                const double error = energy(out) - energy(ref);
+                std::printf("%s, %d ch, %d iterations: gap own %.3e repaired %.3e, error %.3e\n",
+                            data ? "data" : "hard", channels, iterations, own.gap, repaired.gap,
+                            error);
+                EXPECT_LE(error, repaired.gap) << iterations;
+                EXPECT_LT(repaired.gap, (channels == 1 ? 0.5 : 1.0) * own.gap) << iterations;
+            }
+        }
+    }
 }
 
 // The coarse-to-fine warm start keeps results independent of the thread count.
