@@ -126,6 +126,7 @@ struct BatchRun {
     bool active = false;      // still iterating
     int block = 1;            // iterations per fork and join of the parallel sweep
     dibr_internal::DualRepair repair;  // the second certificate's graph and dual
+    int repair_skips = 0;              // stopping tests to pass before the next repair
     // Per component at the last stopping test: the gap's node terms, box terms and energy
     // at the iterate's own dual (what the adaptive steps compare).
     std::vector<double> comp_nodes, comp_box, comp_energy;
@@ -140,6 +141,10 @@ constexpr int kBlockIterations = 10;
 // (each pass also moves the steps' cache lines to the thread that writes them).
 constexpr double kMaxStepGrowthPerTest = 2.0;
 constexpr float kMinStepGrowth = 1.5f;
+
+// Most stopping tests a batch passes without a repair of its dual after one that missed the
+// tolerance (see BandSolver::Advance).
+constexpr int kMaxRepairSkips = 3;
 
 // Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
 inline double Huber(double r, double alpha) {
@@ -545,6 +550,7 @@ struct BandSolver {
             run->block = std::min(run->block, (run->chunks[c + 1] - run->chunks[c]) / 2);
         run->block = std::max(run->block, 1);
         run->repair.prepared = false;
+        run->repair_skips = 0;
     }
 
     // Runs the iterations up to and including iteration `last` (or max_iterations), taking
@@ -599,8 +605,13 @@ struct BandSolver {
             const bool adapt = o.step_adapt_ratio > 0.f;
             if (adapt) ComponentTerms(run);
             // Near the tolerance, the gap at the repaired dual too (dual_repair.h): another
-            // upper bound of the same energy error; the smaller one is the certificate.
-            if (o.gap_tolerance > 0.f && st.gap <= o.dual_repair_trigger * tol) {
+            // upper bound of the same energy error; the smaller one is the certificate. A repair
+            // that ends 4^k times above the tolerance skips the next k tests (at most
+            // kMaxRepairSkips), but never the last.
+            const bool last_test = st.iterations >= o.max_iterations;
+            if (run->repair_skips > 0 && !last_test) {
+                --run->repair_skips;
+            } else if (o.gap_tolerance > 0.f && st.gap <= o.dual_repair_trigger * tol) {
                 if (!run->repair.prepared) dibr_internal::PrepareDualRepair(b, &run->repair);
                 dibr_internal::RepairDual(&b, &run->repair);
                 double energy = 0, gap = 0;
@@ -609,6 +620,10 @@ struct BandSolver {
                 st.gap = std::min(st.gap, gap);
                 st.converged = st.gap <= tol;
                 if (st.converged) return;
+                for (double r = gap / tol; r >= 4.0 && run->repair_skips < kMaxRepairSkips;
+                     r /= 4.0) {
+                    ++run->repair_skips;
+                }
             }
             if (adapt) AdaptSteps(o, run);
         }
