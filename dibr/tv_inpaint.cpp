@@ -629,16 +629,6 @@ struct BandSolver {
         }
     }
 
-    // Adaptive steps. Late in a solve the gap's node terms (dual_gap over a component's dual
-    // spans) vanish while its box terms (primal_gap: |div p| times the distance to the box's
-    // far bound) decay slowly; a longer primal step lets u follow div p sooner. So a component
-    // whose node terms are below o.step_adapt_ratio of its box terms has its primal / dual step
-    // ratio raised by sqrt(ratio / (node / box)): by at most kMaxStepGrowthPerTest at a test and
-    // o.step_adapt_max_growth in all, and not for less than kMinStepGrowth. Raising the ratio
-    // raises the node terms, so the rule settles; it never lowers the ratio (lowering it too
-    // oscillated). Once the component's relative gap is below o.step_adapt_min_gap it goes back
-    // to its first steps and adapts no more (step_growth = -1): long primal steps carry the
-    // float rounding of div p into u. Sums in span order: thread-count independent.
     // Each component's node terms, box terms and energy of the gap just taken (at the
     // iterate's dual), summed in span order, for AdaptSteps.
     void ComponentTerms(BatchRun* run) const {
@@ -663,6 +653,16 @@ struct BandSolver {
         }
     }
 
+    // Adaptive steps. Late in a solve the gap's node terms (dual_gap over a component's dual
+    // spans) vanish while its box terms (primal_gap: |div p| times the distance to the box's
+    // far bound) decay slowly; a longer primal step lets u follow div p sooner. So a component
+    // whose node terms are below o.step_adapt_ratio of its box terms has its primal / dual step
+    // ratio raised by sqrt(ratio / (node / box)): by at most kMaxStepGrowthPerTest at a test and
+    // o.step_adapt_max_growth in all, and not for less than kMinStepGrowth. Raising the ratio
+    // raises the node terms, so the rule settles; it never lowers the ratio (lowering it too
+    // oscillated). Once the component's relative gap is below o.step_adapt_min_gap it goes back
+    // to its first steps and adapts no more (step_growth = -1): long primal steps carry the
+    // float rounding of div p into u. Sums in span order: thread-count independent.
     void AdaptSteps(const TvInpaintOptions& o, BatchRun* run) {
         const bool huber = o.huber_alpha > 0.f;
         for (std::size_t ci = 0; ci < b.components.size(); ++ci) {
