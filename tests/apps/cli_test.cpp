@@ -133,47 +133,45 @@ void ExpectRejected(const testing::TempDir& dir,
     }
 }
 
-TEST(Cli, RestoreRelaxationFlagReachesTheSolverAndIsRangeChecked) {
+// `restore` on a synthetic frame with `flag value` and without the flag: summary.json's "tv"
+// options hold value and the default under key, and each bad value is a usage error that names
+// the flag. Returns the summary of the run with the flag (null after a failure).
+nlohmann::json ExpectRestoreFlag(const std::string& flag,
+                                 const std::string& value,
+                                 const std::string& key,
+                                 float expected,
+                                 float default_value,
+                                 std::initializer_list<const char*> bad_values) {
     testing::TempDir dir;
     const std::string common = RestoreOnSynth(dir);
-    ASSERT_FALSE(common.empty());
-    const nlohmann::json plain = RestoreSummary(dir, common, "--relaxation 1", "plain");
-    ASSERT_FALSE(plain.is_null());
-    EXPECT_EQ(plain["tv"]["relaxation"].get<float>(), 1.f);
+    EXPECT_FALSE(common.empty());
+    if (common.empty()) return nullptr;
+    const nlohmann::json set = RestoreSummary(dir, common, flag + " " + value, "set");
     const nlohmann::json by_default = RestoreSummary(dir, common, "", "default");
-    ASSERT_FALSE(by_default.is_null());
-    EXPECT_EQ(by_default["tv"]["relaxation"].get<float>(), TvInpaintOptions().relaxation);
-    ExpectRejected(dir, common, "--relaxation", {"0", "2", "-1", "many", "1.5x"});
+    if (set.is_null() || by_default.is_null()) return nullptr;
+    EXPECT_EQ(set["tv"][key].get<float>(), expected) << flag;
+    EXPECT_EQ(by_default["tv"][key].get<float>(), default_value) << flag;
+    ExpectRejected(dir, common, flag, bad_values);
+    return set;
+}
+
+TEST(Cli, RestoreRelaxationFlagReachesTheSolverAndIsRangeChecked) {
+    ExpectRestoreFlag("--relaxation", "1", "relaxation", 1.f, TvInpaintOptions().relaxation,
+                      {"0", "2", "-1", "many", "1.5x"});
 }
 
 TEST(Cli, RestoreStepAdaptRatioFlagReachesTheSolverAndIsRangeChecked) {
-    testing::TempDir dir;
-    const std::string common = RestoreOnSynth(dir);
-    ASSERT_FALSE(common.empty());
-    const nlohmann::json fixed = RestoreSummary(dir, common, "--step-adapt-ratio 0", "fixed");
+    const nlohmann::json fixed =
+        ExpectRestoreFlag("--step-adapt-ratio", "0", "step_adapt_ratio", 0.f,
+                          TvInpaintOptions().step_adapt_ratio, {"-1", "many"});
     ASSERT_FALSE(fixed.is_null());
-    EXPECT_EQ(fixed["tv"]["step_adapt_ratio"].get<float>(), 0.f);
     ASSERT_FALSE(fixed["frames"].empty());
     for (const auto& f : fixed["frames"]) EXPECT_EQ(f["step_growth"].get<float>(), 1.f);
-    const nlohmann::json by_default = RestoreSummary(dir, common, "", "default");
-    ASSERT_FALSE(by_default.is_null());
-    EXPECT_EQ(by_default["tv"]["step_adapt_ratio"].get<float>(),
-              TvInpaintOptions().step_adapt_ratio);
-    ExpectRejected(dir, common, "--step-adapt-ratio", {"-1", "many"});
 }
 
 TEST(Cli, RestoreDualRepairTriggerFlagReachesTheSolverAndIsRangeChecked) {
-    testing::TempDir dir;
-    const std::string common = RestoreOnSynth(dir);
-    ASSERT_FALSE(common.empty());
-    const nlohmann::json own = RestoreSummary(dir, common, "--dual-repair-trigger 0", "own");
-    ASSERT_FALSE(own.is_null());
-    EXPECT_EQ(own["tv"]["dual_repair_trigger"].get<float>(), 0.f);
-    const nlohmann::json by_default = RestoreSummary(dir, common, "", "default");
-    ASSERT_FALSE(by_default.is_null());
-    EXPECT_EQ(by_default["tv"]["dual_repair_trigger"].get<float>(),
-              TvInpaintOptions().dual_repair_trigger);
-    ExpectRejected(dir, common, "--dual-repair-trigger", {"-1", "many"});
+    ExpectRestoreFlag("--dual-repair-trigger", "0", "dual_repair_trigger", 0.f,
+                      TvInpaintOptions().dual_repair_trigger, {"-1", "many"});
 }
 
 TEST(Cli, SolverCapFlagsReachTheViewSynthesis) {
