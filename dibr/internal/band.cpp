@@ -69,10 +69,80 @@ class PieceCursor {
         while (p_ != end_ && p_->x1 <= x) ++p_;
         return p_ != end_ && p_->x0 <= x ? p_ : nullptr;
     }
+    // The first column of the piece At last moved to (past the column it was asked for when
+    // that had none); INT_MAX after the last piece.
+    int NextStart() const { return p_ != end_ ? p_->x0 : std::numeric_limits<int>::max(); }
 
    private:
     const RowPiece* p_;
     const RowPiece* end_;
+};
+
+// One row of blocks of a push: each block of 2x2 pixels of the finer level (values v0, v1 and
+// presence k0, k1 of its two rows, fw pixels from the pointers on; the second row only when
+// two_rows) gets the mean of its present pixels, summed in the order (0, 0), (1, 0), (0, 1),
+// (1, 1), and is present when any of them is. Selects, not branches: the blocks' patterns are
+// irregular. A block cut by the level's edge counts its pixels inside once. Returns whether
+// every block is present.
+template <int C>
+bool PushRow(const float* v0,
+             const float* v1,
+             const std::uint8_t* k0,
+             const std::uint8_t* k1,
+             bool two_rows,
+             int fw,
+             int gw,
+             float* out,
+             std::uint8_t* out_w) {
+    int missing = 0;
+    const auto block = [&](int x, bool has_b) {
+        const int xa = 2 * x, xb = has_b ? xa + 1 : xa;
+        const bool a = k0[xa] != 0, b = has_b && k0[xb] != 0;
+        const bool c = two_rows && k1[xa] != 0, d = two_rows && has_b && k1[xb] != 0;
+        const int cnt = int(a) + int(b) + int(c) + int(d);
+        out_w[x] = cnt > 0;
+        missing += cnt == 0;
+        const float n = static_cast<float>(std::max(cnt, 1));
+        for (int ch = 0; ch < C; ++ch) {
+            float sum = 0.f;
+            sum += a ? v0[xa * C + ch] : 0.f;
+            sum += b ? v0[xb * C + ch] : 0.f;
+            sum += c ? v1[xa * C + ch] : 0.f;
+            sum += d ? v1[xb * C + ch] : 0.f;
+            out[x * C + ch] = sum / n;
+        }
+    };
+    const int full = fw / 2;
+    for (int x = 0; x < full; ++x) block(x, true);
+    for (int x = full; x < gw; ++x) block(x, false);
+    return missing == 0;
+}
+
+// The bilinear pull of a coarser level (w x h values from v) at row y of the level below it
+// (pixel-centre aligned: coarse pixel j is centred on fine pixels 2j and 2j + 1).
+template <int C>
+struct PullRow {
+    const float* v;
+    int w;
+    const float* top;  // the coarse rows above and below fine row y
+    const float* bottom;
+    float ty;
+    PullRow(const float* values, int width, int height, int y) : v(values), w(width) {
+        const float cy = 0.5f * static_cast<float>(y) - 0.25f;
+        const int y0 = static_cast<int>(std::floor(cy));
+        ty = cy - static_cast<float>(y0);
+        top = v + static_cast<std::size_t>(std::clamp(y0, 0, height - 1)) * width * C;
+        bottom = v + static_cast<std::size_t>(std::clamp(y0 + 1, 0, height - 1)) * width * C;
+    }
+    float At(int x, int c) const {
+        const float cx = 0.5f * static_cast<float>(x) - 0.25f;
+        const int x0 = static_cast<int>(std::floor(cx));
+        const float tx = cx - static_cast<float>(x0);
+        const int xa = std::clamp(x0, 0, w - 1), xb = std::clamp(x0 + 1, 0, w - 1);
+        const float top_v = (1 - tx) * top[xa * C + c] + tx * top[xb * C + c];
+        const float bot_v = (1 - tx) * bottom[xa * C + c] + tx * bottom[xb * C + c];
+        return (1 - ty) * top_v + ty * bot_v;
+    }
 };
 
 // Push-pull interpolation (Gortler et al. 1996) over the bounding box of the component's rows:
@@ -81,11 +151,12 @@ class PieceCursor {
 // variables of the component into band->tmp (interleaved), clamped to the box.
 //
 // The finest level is the image itself: level 1 is pushed straight from the image and the
-// known mask, and the pull to the finest level is evaluated at the component's unknown
-// variables only, so the set-up costs one pass over the box, not a copy of it and a pass over
-// every pixel of it.
+// known mask, and the pull to the finest level is evaluated at the component's variables only
+// (its runs, band->runs), so the set-up costs one pass over the box, not a copy of it and a
+// pass over every pixel of it.
+template <int C>
 void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
-    const int W = in.image->cols, H = in.image->rows, C = in.channels;
+    const int W = in.image->cols, H = in.image->rows;
     int bx0 = W, bx1 = 0, by0 = H, by1 = 0;
     for (int k = comp.row_begin; k < comp.row_end; ++k) {
         const SpanRow& r = band->rows[k];
@@ -111,47 +182,25 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
     }
     band->pyr.resize(total * C);
     band->pyr_w.resize(total);
-    float* v = band->pyr.data();
-    std::uint8_t* w = band->pyr_w.data();
+    float* const v = band->pyr.data();
+    std::uint8_t* const w = band->pyr_w.data();
+    const bool parallel = ParallelSetUp(in, comp);
     // The component has unknown pixels, so the finest level is never complete.
     bool complete = nlev == 1;
     int top = 0;
     if (nlev > 1) {
-        // Level 1 from the image: the mean of the known pixels of each 2x2 block, summed in
-        // the order (0, 0), (1, 0), (0, 1), (1, 1) as the coarser levels are.
+        // Level 1 from the image and the known mask.
+        const Level& f = levels[0];
         const Level& g = levels[1];
         std::atomic<bool> all_known{true};
-        ForRows(0, g.h, ParallelSetUp(in, comp), [&](int y) {
-            float* const vv = v;  // local copies: the byte stores would reload them
-            std::uint8_t* const ww = w;
-            bool row_complete = true;
+        ForRows(0, g.h, parallel, [&](int y) {
             const int fy0 = by0 + 2 * y, fy1 = std::min(fy0 + 1, by1 - 1);
-            const std::uint8_t* k0 = (*in.known)[fy0];
-            const std::uint8_t* k1 = (*in.known)[fy1];
-            const float* i0 = in.image->ptr<float>(fy0);
-            const float* i1 = in.image->ptr<float>(fy1);
-            const bool two_rows = fy1 > fy0;
-            for (int x = 0; x < g.w; ++x) {
-                const int xa = bx0 + 2 * x, xb = std::min(xa + 1, bx1 - 1);
-                // Selects, not branches: the blocks' known patterns are irregular. A block
-                // cut by the box's edge counts its pixels inside the box once.
-                const bool a = k0[xa] != 0, b = xb > xa && k0[xb] != 0;
-                const bool c = two_rows && k1[xa] != 0, d = two_rows && xb > xa && k1[xb] != 0;
-                const int cnt = int(a) + int(b) + int(c) + int(d);
-                const std::size_t j = static_cast<std::size_t>(y) * g.w + x;
-                ww[j] = cnt > 0;
-                row_complete = row_complete && cnt > 0;
-                const float n = static_cast<float>(std::max(cnt, 1));
-                for (int ch = 0; ch < C; ++ch) {
-                    float sum = 0.f;
-                    sum += a ? i0[xa * C + ch] : 0.f;
-                    sum += b ? i0[xb * C + ch] : 0.f;
-                    sum += c ? i1[xa * C + ch] : 0.f;
-                    sum += d ? i1[xb * C + ch] : 0.f;
-                    vv[j * C + ch] = sum / n;
-                }
+            const std::size_t j = static_cast<std::size_t>(y) * g.w;
+            if (!PushRow<C>(in.image->ptr<float>(fy0) + bx0 * C,
+                            in.image->ptr<float>(fy1) + bx0 * C, (*in.known)[fy0] + bx0,
+                            (*in.known)[fy1] + bx0, fy1 > fy0, f.w, g.w, v + j * C, w + j)) {
+                all_known.store(false, std::memory_order_relaxed);
             }
-            if (!row_complete) all_known.store(false, std::memory_order_relaxed);
         });
         complete = all_known.load();
         top = 1;
@@ -161,68 +210,50 @@ void PushPull(const BandInputs& in, const BandComponent& comp, Band* band) {
         const Level& g = levels[top + 1];
         complete = true;
         for (int y = 0; y < g.h; ++y) {
-            for (int x = 0; x < g.w; ++x) {
-                float sum[kMaxChannels] = {};
-                int cnt = 0;
-                for (int dy = 0; dy < 2; ++dy) {
-                    for (int dx = 0; dx < 2; ++dx) {
-                        const int fy = 2 * y + dy, fx = 2 * x + dx;
-                        if (fy >= f.h || fx >= f.w) continue;
-                        const std::size_t j = f.off + static_cast<std::size_t>(fy) * f.w + fx;
-                        if (!w[j]) continue;
-                        ++cnt;
-                        for (int c = 0; c < C; ++c) sum[c] += v[j * C + c];
-                    }
-                }
-                const std::size_t j = g.off + static_cast<std::size_t>(y) * g.w + x;
-                w[j] = cnt > 0;
-                if (cnt == 0) {
-                    complete = false;
-                    for (int c = 0; c < C; ++c) v[j * C + c] = 0.f;
-                    continue;
-                }
-                for (int c = 0; c < C; ++c) v[j * C + c] = sum[c] / static_cast<float>(cnt);
-            }
+            const int fy0 = 2 * y, fy1 = std::min(fy0 + 1, f.h - 1);
+            const std::size_t r0 = f.off + static_cast<std::size_t>(fy0) * f.w;
+            const std::size_t r1 = f.off + static_cast<std::size_t>(fy1) * f.w;
+            const std::size_t j = g.off + static_cast<std::size_t>(y) * g.w;
+            complete &= PushRow<C>(v + r0 * C, v + r1 * C, w + r0, w + r1, fy1 > fy0, f.w, g.w,
+                                   v + j * C, w + j);
         }
         ++top;
     }
-    // The bilinear pull of level l + 1 at pixel (x, y) of level l, channel c.
-    const auto pull = [&](int l, int x, int y, int c) {
-        const Level& g = levels[l + 1];
-        const float cy = 0.5f * y - 0.25f;
-        const int y0 = static_cast<int>(std::floor(cy));
-        const float ty = cy - static_cast<float>(y0);
-        const int ya = std::clamp(y0, 0, g.h - 1), yb = std::clamp(y0 + 1, 0, g.h - 1);
-        const float cx = 0.5f * x - 0.25f;
-        const int x0 = static_cast<int>(std::floor(cx));
-        const float tx = cx - static_cast<float>(x0);
-        const int xa = std::clamp(x0, 0, g.w - 1), xb = std::clamp(x0 + 1, 0, g.w - 1);
-        const std::size_t a = g.off + static_cast<std::size_t>(ya) * g.w;
-        const std::size_t b = g.off + static_cast<std::size_t>(yb) * g.w;
-        const float top_v = (1 - tx) * v[(a + xa) * C + c] + tx * v[(a + xb) * C + c];
-        const float bot_v = (1 - tx) * v[(b + xa) * C + c] + tx * v[(b + xb) * C + c];
-        return (1 - ty) * top_v + ty * bot_v;
-    };
     for (int l = top; l-- > 1;) {
         const Level& f = levels[l];
+        const Level& g = levels[l + 1];
         for (int y = 0; y < f.h; ++y) {
+            const PullRow<C> pull(v + g.off * C, g.w, g.h, y);
+            const std::size_t row = f.off + static_cast<std::size_t>(y) * f.w;
             for (int x = 0; x < f.w; ++x) {
-                const std::size_t j = f.off + static_cast<std::size_t>(y) * f.w + x;
-                if (w[j]) continue;
-                for (int c = 0; c < C; ++c) v[j * C + c] = pull(l, x, y, c);
+                if (w[row + x]) continue;
+                for (int c = 0; c < C; ++c) v[(row + x) * C + c] = pull.At(x, c);
             }
         }
     }
-    ForStoredPixels(
-        *band, comp, W, H,
-        [&](int y, int x, int i) {
-            if (!band->var[i] || (*in.known)(y, x)) return;
-            for (int c = 0; c < C; ++c) {
-                band->tmp[static_cast<std::size_t>(i) * C + c] = std::clamp(
-                    nlev > 1 ? pull(0, x - bx0, y - by0, c) : 0.f, comp.lo[c], comp.hi[c]);
+    // The pull to the variables, along the component's runs (each inside one piece of its row).
+    // (A one-pixel box, nlev = 1, has no variable with a known neighbour: never here.)
+    if (nlev == 1) return;
+    const int vy0 = band->rows[comp.row_begin].y + 1;
+    ForRows(comp.row_begin + 1, comp.row_end - 1, parallel, [&](int k) {
+        const SpanRow& r = band->rows[k];
+        const int y = r.y;
+        const std::uint8_t* kn = (*in.known)[y];
+        float* const tmp = band->tmp.data();
+        const PullRow<C> pull(v, levels[1].w, levels[1].h, y - by0);
+        PieceCursor cursor(*band, r);
+        for (int j = band->run_rows[y - vy0]; j < band->run_rows[y - vy0 + 1]; ++j) {
+            const Interval& q = band->runs[j];
+            const int base = cursor.At(q.lo)->base;
+            for (int x = q.lo; x <= q.hi; ++x) {
+                if (kn[x]) continue;  // a known variable (data term) keeps its value
+                const std::size_t i = static_cast<std::size_t>(base + x) * C;
+                for (int c = 0; c < C; ++c) {
+                    tmp[i + c] = std::clamp(pull.At(x - bx0, c), comp.lo[c], comp.hi[c]);
+                }
             }
-        },
-        ParallelSetUp(in, comp));
+        }
+    });
 }
 
 // Cold start: the middle of the box.
@@ -250,6 +281,67 @@ void InitialFill(const BandInputs& in, const BandComponent& comp, Band* band) {
     });
 }
 
+// The box of the known values among the 8 neighbours of the runs of variables (rows vy0 to
+// vy1, run_rows[y - vy0] the first run of row y): the rows above, at and below each run, one
+// column wider on either side. C is known at compile time so that the running minima and
+// maxima stay in registers (in memory, every pixel waited for the store of the one before:
+// 2.5 ns a pixel).
+template <int C>
+void KnownBox(const BandInputs& in,
+              const std::vector<Interval>& runs,
+              const std::vector<int>& run_rows,
+              int vy0,
+              int vy1,
+              float* lo_out,
+              float* hi_out) {
+    const cv::Mat& image = *in.image;
+    const cv::Mat1b& known = *in.known;
+    const int W = image.cols, H = image.rows;
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    float lo[C], hi[C];
+    for (int c = 0; c < C; ++c) {
+        lo[c] = kInf;
+        hi[c] = -kInf;
+    }
+    // Known pixels [x0, x1] of row yy into the running box (local minima and maxima first:
+    // one dependency chain per interval, not per pixel).
+    const auto scan = [&](int yy, int x0, int x1) {
+        const std::uint8_t* kn = known[yy];
+        const float* img = image.ptr<float>(yy);
+        float l[C], h[C];
+        for (int c = 0; c < C; ++c) {
+            l[c] = kInf;
+            h[c] = -kInf;
+        }
+        for (int xx = x0; xx <= x1; ++xx) {
+            const bool k = kn[xx] != 0;
+            for (int c = 0; c < C; ++c) {
+                const float v = img[xx * C + c];
+                l[c] = std::min(l[c], k ? v : kInf);
+                h[c] = std::max(h[c], k ? v : -kInf);
+            }
+        }
+        for (int c = 0; c < C; ++c) {
+            lo[c] = std::min(lo[c], l[c]);
+            hi[c] = std::max(hi[c], h[c]);
+        }
+    };
+    for (int y = vy0; y <= vy1; ++y) {
+        for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
+            const int x0 = std::max(runs[j].lo - 1, 0), x1 = std::min(runs[j].hi + 1, W - 1);
+            if (y > 0) scan(y - 1, x0, x1);
+            // In the run's own row only its two ends can be known.
+            scan(y, x0, x0);
+            scan(y, x1, x1);
+            if (y + 1 < H) scan(y + 1, x0, x1);
+        }
+    }
+    for (int c = 0; c < C; ++c) {
+        lo_out[c] = lo[c];
+        hi_out[c] = hi[c];
+    }
+}
+
 }  // namespace
 
 void Band::Clear() {
@@ -269,6 +361,7 @@ void Band::Clear() {
     lambda.clear();
     var.clear();
     edge.clear();
+    node.clear();
 }
 
 std::int64_t Band::num_variables() const {
@@ -297,10 +390,6 @@ bool AppendComponent(const BandInputs& in,
     // of variables of each row are collected on the way.
     BandComponent comp;
     comp.label = label;
-    for (int c = 0; c < C; ++c) {
-        comp.lo[c] = std::numeric_limits<float>::infinity();
-        comp.hi[c] = -std::numeric_limits<float>::infinity();
-    }
     // The component's runs (in raster order) by row of its box.
     const Components& comps = *in.components;
     const int ci = label - 1;
@@ -316,26 +405,25 @@ bool AppendComponent(const BandInputs& in,
         comp.num_variables += q.x1 - q.x0 + 1;
     }
     for (; row <= bbox.height; ++row) run_rows[row] = static_cast<int>(runs.size());
-    // The 8 neighbours of a run's variables are the rows above, at and below it, one column
-    // wider on either side.
-    for (int y = vy0; y <= vy1; ++y) {
-        for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
-            const int x0 = std::max(runs[j].lo - 1, 0), x1 = std::min(runs[j].hi + 1, W - 1);
-            for (int yy = std::max(y - 1, 0); yy <= std::min(y + 1, H - 1); ++yy) {
-                const std::uint8_t* kn = known[yy];
-                const float* img = image.ptr<float>(yy);
-                for (int xx = x0; xx <= x1; ++xx) {
-                    if (!kn[xx]) continue;
-                    for (int c = 0; c < C; ++c) {
-                        comp.lo[c] = std::min(comp.lo[c], img[xx * C + c]);
-                        comp.hi[c] = std::max(comp.hi[c], img[xx * C + c]);
-                    }
-                }
-            }
-        }
+    float lo[kMaxChannels], hi[kMaxChannels];
+    switch (C) {
+        case 1:
+            KnownBox<1>(in, runs, run_rows, vy0, vy1, lo, hi);
+            break;
+        case 2:
+            KnownBox<2>(in, runs, run_rows, vy0, vy1, lo, hi);
+            break;
+        case 3:
+            KnownBox<3>(in, runs, run_rows, vy0, vy1, lo, hi);
+            break;
+        default:
+            KnownBox<4>(in, runs, run_rows, vy0, vy1, lo, hi);
+            break;
     }
     bool is_constant = true;
     for (int c = 0; c < C; ++c) {
+        comp.lo[c] = lo[c];
+        comp.hi[c] = hi[c];
         if (!(comp.lo[c] <= comp.hi[c])) comp.lo[c] = comp.hi[c] = 0.f;  // no known neighbour
         is_constant = is_constant && comp.lo[c] == comp.hi[c];
         constant[c] = comp.lo[c];
@@ -346,29 +434,16 @@ bool AppendComponent(const BandInputs& in,
     // u(x + 1)), its variables and the pixel left of each (the divergence reads p(x - 1)), the
     // nodes of the row above (their y difference reads u(y, x)) and the variables of the row
     // below (their divergence reads p(y, x)). Node (y, x) touches the variables (y, x), (y, x + 1)
-    // and (y + 1, x). Stored pixels at most kMergeGap apart make one piece, as the kernels' spans
-    // do, so that a span never leaves its piece. They are marked on a row of flags over the
-    // box's columns and one on either side (padding: columns -1 and width may be stored).
-    std::vector<std::uint8_t>& cover = band->cover;
-    const int cx0 = bbox.x - 1, cw = bbox.width + 2;
-    cover.assign(cw, 0);
-    const auto mark = [&](int lo, int hi) {
-        std::fill(cover.begin() + (lo - cx0), cover.begin() + (hi - cx0 + 1), std::uint8_t{1});
-    };
-    const auto add_vars = [&](int y, int dlo, int dhi) {
-        if (y < vy0 || y > vy1) return;
-        for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
-            mark(runs[j].lo + dlo, runs[j].hi + dhi);
-        }
-    };
-    const auto add_nodes = [&](int y, int dhi) {
-        if (y < 0 || y >= H) return;
-        if (y >= vy0 && y <= vy1) {
-            for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
-                mark(std::max(runs[j].lo - 1, 0), runs[j].hi + dhi);
-            }
-        }
-        add_vars(y + 1, 0, dhi);
+    // and (y + 1, x). In runs of variables: row y's runs widened to [lo - 1, hi + 1], row
+    // y + 1's to [lo, hi + 1] (to [lo, hi] for the padding row above the image, which has no
+    // node), row y - 1's to [max(lo - 1, 0), hi]; each list is sorted by column, so a merge of
+    // the three takes the intervals in column order. Stored pixels at most kMergeGap apart make
+    // one piece, as the kernels' spans do, so that a span never leaves its piece (padding:
+    // columns -1 and width may be stored).
+    const auto row_runs = [&](int y, int* first, int* end) {
+        const bool in_box = y >= vy0 && y <= vy1;
+        *first = in_box ? run_rows[y - vy0] : 0;
+        *end = in_box ? run_rows[y - vy0 + 1] : 0;
     };
     const int nrows = bbox.height + 2;
     comp.row_begin = static_cast<int>(band->rows.size());
@@ -377,37 +452,55 @@ bool AppendComponent(const BandInputs& in,
     int size = band->size;
     for (int k = 0; k < nrows; ++k) {
         const int y = vy0 - 1 + k;
-        add_nodes(y, 1);
-        add_vars(y, -1, 0);
-        add_nodes(y - 1, 0);
-        add_vars(y + 1, 0, 0);
+        int a0, a1, m0, m1, b0, b1;  // runs of rows y - 1, y and y + 1
+        row_runs(y - 1, &a0, &a1);
+        row_runs(y, &m0, &m1);
+        row_runs(y + 1, &b0, &b1);
+        const int below_hi = y >= 0 ? 1 : 0;
         SpanRow r;
         r.y = y;
         r.piece_begin = static_cast<int>(band->pieces.size());
-        for (int j = 0; j < cw;) {
-            if (!cover[j]) {
-                ++j;
+        // kSlack slots of slack after each piece: a span rounded up over them reads u at i + 1
+        // here and, as this piece holds the nodes above the next row's variables and the pixels
+        // below the previous row's nodes, u at i + down and p at i + up inside the neighbouring
+        // rows' slack. Slack stays zero: no radius, no tau.
+        const auto emit = [&](int lo, int hi) {
+            band->pieces.push_back(RowPiece{lo, hi + 1, size - lo});
+            size += hi + 1 - lo + kSlack;
+        };
+        int open_lo = 0, open_hi = 0;
+        bool open = false;
+        for (;;) {
+            // The next interval in column order: the smallest left end of the lists' heads.
+            int lo = std::numeric_limits<int>::max(), hi = 0;
+            int* head = nullptr;
+            if (a0 < a1 && std::max(runs[a0].lo - 1, 0) < lo) {
+                lo = std::max(runs[a0].lo - 1, 0);
+                hi = runs[a0].hi;
+                head = &a0;
+            }
+            if (m0 < m1 && runs[m0].lo - 1 < lo) {
+                lo = runs[m0].lo - 1;
+                hi = runs[m0].hi + 1;
+                head = &m0;
+            }
+            if (b0 < b1 && runs[b0].lo < lo) {
+                lo = runs[b0].lo;
+                hi = runs[b0].hi + below_hi;
+                head = &b0;
+            }
+            if (head == nullptr) break;
+            ++*head;
+            if (open && lo <= open_hi + kMergeGap + 1) {
+                open_hi = std::max(open_hi, hi);
                 continue;
             }
-            const int lo = j;
-            int hi = j;  // last marked column of the piece (flag index)
-            for (int gap = 0; j < cw && gap <= kMergeGap; ++j) {
-                if (cover[j]) {
-                    hi = j;
-                    gap = 0;
-                    cover[j] = 0;
-                } else {
-                    ++gap;
-                }
-            }
-            j = hi + 1;
-            // kSlack slots of slack after the piece: a span rounded up over them reads u at
-            // i + 1 here and, as this piece holds the nodes above the next row's variables and
-            // the pixels below the previous row's nodes, u at i + down and p at i + up inside
-            // the neighbouring rows' slack. Slack stays zero: no radius, no tau.
-            band->pieces.push_back(RowPiece{cx0 + lo, cx0 + hi + 1, size - (cx0 + lo)});
-            size += hi + 1 - lo + kSlack;
+            if (open) emit(open_lo, open_hi);
+            open = true;
+            open_lo = lo;
+            open_hi = hi;
         }
+        if (open) emit(open_lo, open_hi);
         r.piece_end = static_cast<int>(band->pieces.size());
         band->rows.push_back(r);
     }
@@ -466,6 +559,10 @@ bool AppendComponent(const BandInputs& in,
     // Unit steps: sx, sy hold g / n_var (preconditioned) or 1, shrink the factor k of
     // shrink = 1 / (1 + k alpha / s), tau 1 / sum of g (preconditioned) or 1. The pixel below
     // an active node and the node above a variable are stored (see the pieces above).
+    // Each piece in sub-ranges whose neighbours in the row below (above) lie in one piece of it
+    // or in none, so that the loops over them are free of branches (selects; the terms of
+    // absent neighbours are exact zeros added, so the sums are the branching ones bit for bit).
+    const bool pre = in.preconditioned;
     ForRows(comp.row_begin, comp.row_end - 1, parallel, [&](int k) {
         // The arrays through local pointers: the byte arrays would otherwise make every store
         // reload them from the band.
@@ -479,51 +576,80 @@ bool AppendComponent(const BandInputs& in,
         const SpanRow& r = band->rows[k];
         const int y = r.y;
         if (y < 0 || y >= H) return;  // padding outside the image: no node, no variable
+        // Calls f(x0, x1, q) on the sub-ranges of piece pc (inside the image) with one
+        // neighbour piece q in `other` (null: none).
+        const auto sub_ranges = [&](const RowPiece& pc, PieceCursor& other, auto&& f) {
+            for (int x = std::max(pc.x0, 0), xe = std::min(pc.x1, W); x < xe;) {
+                const RowPiece* q = other.At(x);
+                const int end = std::min(xe, q ? q->x1 : other.NextStart());
+                f(x, end, q);
+                x = end;
+            }
+        };
         PieceCursor below(*band, band->rows[k + 1]);
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
-            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
-                const int i = pc.base + x;
-                const float g = radius[i];
-                if (g <= 0.f) continue;
-                const bool ex = (edge[i] & 1) != 0, ey = (edge[i] & 2) != 0;
-                const RowPiece* b = ey ? below.At(x) : nullptr;
-                const int vx = ex ? int(var[i]) + int(var[i + 1]) : 0;
-                const int vy = b ? int(var[i]) + int(var[b->base + x]) : 0;
-                const int nv = std::max(std::max(vx, vy), 1);
-                const float s = in.preconditioned ? g / static_cast<float>(nv) : 1.f;
-                sx[i] = ex ? s : 0.f;
-                sy[i] = ey ? s : 0.f;
-                shrink[i] = in.preconditioned ? 1.f / static_cast<float>(nv) : 1.f / g;
-            }
+            sub_ranges(pc, below, [&](int x0, int x1, const RowPiece* q) {
+                // The pixel below, where there is one (else any stored pixel: masked).
+                const int down = q ? q->base - pc.base : 0;
+                const bool has_below = q != nullptr;
+                for (int x = x0; x < x1; ++x) {
+                    const int i = pc.base + x;
+                    const float g = radius[i];
+                    const bool ex = (edge[i] & 1) != 0, ey = (edge[i] & 2) != 0 && has_below;
+                    const int vx = ex ? int(var[i]) + int(var[i + 1]) : 0;
+                    const int vy = ey ? int(var[i]) + int(var[i + down]) : 0;
+                    const int nv = std::max(std::max(vx, vy), 1);
+                    const float s = pre ? g / static_cast<float>(nv) : 1.f;
+                    const bool node = g > 0.f;
+                    sx[i] = node && ex ? s : 0.f;
+                    sy[i] = node && (edge[i] & 2) != 0 ? s : 0.f;
+                    const float sh = pre ? 1.f / static_cast<float>(nv) : 1.f / g;
+                    shrink[i] = node ? sh : 0.f;
+                }
+            });
         }
         if (k == comp.row_begin) return;  // the padding row above has no variable
         PieceCursor above(*band, band->rows[k - 1]);
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
-            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
-                const int i = pc.base + x;
-                if (!var[i]) continue;
-                if (in.preconditioned) {
+            sub_ranges(pc, above, [&](int x0, int x1, const RowPiece* q) {
+                const int up = q ? q->base - pc.base : 0;
+                const bool has_above = q != nullptr && y > 0;
+                const auto one = [&](int x, float left) {
+                    const int i = pc.base + x;
                     const std::uint8_t e = edge[i];
                     float colsum = 0.f;
-                    if (e & 1) colsum += radius[i];
-                    if (e & 2) colsum += radius[i];
-                    if (x > 0) colsum += radius[i - 1];
-                    if (y > 0) {
-                        const RowPiece* a = above.At(x);
-                        if (a) colsum += radius[a->base + x];
-                    }
-                    tau[i] = colsum > 0.f ? 1.f / colsum : 0.f;
-                } else {
-                    tau[i] = 1.f;
-                }
-            }
+                    colsum += (e & 1) ? radius[i] : 0.f;
+                    colsum += (e & 2) ? radius[i] : 0.f;
+                    colsum += left;
+                    colsum += has_above ? radius[i + up] : 0.f;
+                    const float t = pre ? (colsum > 0.f ? 1.f / colsum : 0.f) : 1.f;
+                    tau[i] = var[i] ? t : 0.f;
+                };
+                // The first column may be the storage's first pixel: its left neighbour is
+                // read only when it exists. Past it, the pixel left is stored (or slack).
+                if (x0 < x1) one(x0, x0 > 0 ? radius[pc.base + x0 - 1] : 0.f);
+                for (int x = x0 + 1; x < x1; ++x) one(x, radius[pc.base + x - 1]);
+            });
         }
     });
     if (!in.initial || in.initial_partial) {
         if (push_pull) {
-            PushPull(in, comp, band);
+            switch (C) {
+                case 1:
+                    PushPull<1>(in, comp, band);
+                    break;
+                case 2:
+                    PushPull<2>(in, comp, band);
+                    break;
+                case 3:
+                    PushPull<3>(in, comp, band);
+                    break;
+                default:
+                    PushPull<4>(in, comp, band);
+                    break;
+            }
         } else {
             MidFill(in, comp, band);
         }
@@ -580,6 +706,11 @@ void Finalize(float step_scale,
         band->c1.assign(n, 1.f);
         band->c2.assign(n * C, 0.f);
     }
+    // The active nodes (g > 0) as bytes, for the spans below.
+    band->node.resize(n);
+    for_range(0, n, [&](std::size_t i0, std::size_t i1) {
+        for (std::size_t i = i0; i < i1; ++i) band->node[i] = band->radius[i] > 0.f;
+    });
     band->dual.clear();
     band->primal.clear();
     band->row_dual.assign(band->rows.size() + 1, 0);
@@ -614,31 +745,44 @@ void Finalize(float step_scale,
         // Runs of members of piece pc at most kMergeGap apart whose neighbours in the row
         // `next` (below or above) lie in one piece of it, each rounded up to whole vectors but
         // not past cap nor into the next run. emit(i0, i1, offset to the neighbour row).
-        const auto runs = [&](const RowPiece& pc, const SpanRow& next, int cap, auto&& member,
-                              auto&& emit) {
+        // Members are found as runs of non-zero bytes of `mask` (NextByte), each split where
+        // its neighbours change piece in the row `next`.
+        const auto runs = [&](const RowPiece& pc, const SpanRow& next, int cap,
+                              const std::uint8_t* mask, auto&& emit) {
             PieceCursor other(*band, next);
             int open = -1, last = -1, off = 0;
             const auto close = [&](int limit) {
                 const int rounded = open + (last + 1 - open + kLanes - 1) / kLanes * kLanes;
                 emit(open, std::min(rounded, limit), off);
             };
-            for (int x = pc.x0; x < pc.x1; ++x) {
-                const int i = pc.base + x;
-                if (!member(i)) continue;
-                const RowPiece* q = other.At(x);
-                // Every member's neighbour is stored; a member without one would read outside
-                // the band, so it cannot be: it ends the run and starts none.
-                const int o = q ? q->base - pc.base : 0;
-                if (open >= 0 && (i - last > kMergeGap + 1 || o != off || !q)) {
-                    close(std::min(cap, i));
-                    open = -1;
+            const std::uint8_t* m = mask + pc.base;  // indexed by column
+            for (int x = NextByte(m, pc.x0, pc.x1, false); x < pc.x1;) {
+                const int end = NextByte(m, x, pc.x1, true);  // members [x, end)
+                while (x < end) {
+                    const RowPiece* q = other.At(x);
+                    const int i = pc.base + x;
+                    // Every member's neighbour is stored; a member without one would read
+                    // outside the band, so it cannot be: it ends the run and starts none.
+                    if (!q) {
+                        if (open >= 0) close(std::min(cap, i));
+                        open = -1;
+                        x = std::min(end, other.NextStart());  // none up to the next piece
+                        continue;
+                    }
+                    const int o = q->base - pc.base;
+                    const int sub_end = std::min(end, q->x1);  // same neighbour piece
+                    if (open >= 0 && (i - last > kMergeGap + 1 || o != off)) {
+                        close(std::min(cap, i));
+                        open = -1;
+                    }
+                    if (open < 0) {
+                        open = i;
+                        off = o;
+                    }
+                    last = pc.base + sub_end - 1;
+                    x = sub_end;
                 }
-                if (!q) continue;
-                if (open < 0) {
-                    open = i;
-                    off = o;
-                }
-                last = i;
+                x = NextByte(m, x, pc.x1, false);
             }
             if (open >= 0) close(cap);
         };
@@ -650,22 +794,19 @@ void Finalize(float step_scale,
             for (int p = r.piece_begin; p < r.piece_end; ++p) {
                 const RowPiece& pc = band->pieces[p];
                 const int stored_end = pc.base + pc.x1 + kSlack;
-                runs(
-                    pc, band->rows[k + 1], stored_end - 1,  // nodes read u at i + 1
-                    [&](int i) { return band->radius[i] > 0.f; },
-                    [&](int i0, int i1, int down) {
-                        band->dual.push_back({i0, i1, down});
-                    });
+                runs(pc, band->rows[k + 1], stored_end - 1,  // nodes read u at i + 1
+                     band->node.data(), [&](int i0, int i1, int down) {
+                         band->dual.push_back({i0, i1, down});
+                     });
             }
             if (k == comp.row_begin) continue;
             for (int p = r.piece_begin; p < r.piece_end; ++p) {
                 const RowPiece& pc = band->pieces[p];
                 const int stored_end = pc.base + pc.x1 + kSlack;
-                runs(
-                    pc, band->rows[k - 1], stored_end, [&](int i) { return band->var[i] != 0; },
-                    [&](int i0, int i1, int up) {
-                        band->primal.push_back({i0, i1, up, static_cast<int>(ci)});
-                    });
+                runs(pc, band->rows[k - 1], stored_end, band->var.data(),
+                     [&](int i0, int i1, int up) {
+                         band->primal.push_back({i0, i1, up, static_cast<int>(ci)});
+                     });
             }
         }
     }

@@ -127,12 +127,12 @@ struct Band {
     std::vector<float> lambda;       // data weight of known variables, else 0
     std::vector<float> c1, c2;       // data prox: u = v * c1 + c2 (c2 planar)
     std::vector<std::uint8_t> var;   // 1 = variable
+    std::vector<std::uint8_t> node;  // 1 = active node (radius > 0), set by Finalize
     std::vector<std::uint8_t> edge;  // bit 0: the x difference exists (x + 1 < width),
                                      // bit 1: the y difference exists (y + 1 < height)
     // Scratch.
     std::vector<ColumnInterval> runs;  // variable runs of the component being appended
     std::vector<int> run_rows;         // its rows' first runs (one entry per row, plus one)
-    std::vector<std::uint8_t> cover;   // the pixels a row stores, before they make pieces
     std::vector<float> tmp;  // interleaved values while appending
     std::vector<double> dual_energy, dual_gap, primal_energy, primal_gap;  // per span
     std::vector<float> span_change;

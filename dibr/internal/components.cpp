@@ -9,28 +9,6 @@
 namespace vantage::dibr_internal {
 namespace {
 
-// Bit 7 of the first zero byte of w (little-endian) is the lowest set bit of this (bits above
-// it may be set wrongly; the lowest is exact); 0 when no byte is zero.
-inline std::uint64_t ZeroBytes(std::uint64_t w) {
-    return (w - 0x0101010101010101ull) & ~w & 0x8080808080808080ull;
-}
-
-// The first byte at or after x (before W) that is zero (`zero` true) or non-zero; W if none.
-// Eight bytes at a time: holes are a small part of a depth map, and long runs of either kind
-// are common.
-inline int NextByte(const std::uint8_t* m, int x, int W, bool zero) {
-    for (; x + 8 <= W; x += 8) {
-        std::uint64_t w;
-        std::memcpy(&w, m + x, 8);
-        const std::uint64_t hit = zero ? ZeroBytes(w) : w;
-        if (hit != 0) return x + (__builtin_ctzll(hit) >> 3);
-    }
-    for (; x < W; ++x) {
-        if ((m[x] == 0) == zero) return x;
-    }
-    return W;
-}
-
 // Appends the runs of pixels of row y that are variables (mask byte == 0 when `zero_is_var`,
 // else != 0) to runs, as [x0, x1] inclusive.
 void RowRuns(const std::uint8_t* m, int W, int y, bool zero_is_var, std::vector<Run>* runs) {
@@ -79,6 +57,17 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
             cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * ring_px + 1, 2 * ring_px + 1)));
         mask = &dilated;
         zero_is_var = false;
+    }
+
+    // The label image is kept between calls: only the previous call's variables are cleared.
+    if (out->labels.rows == H && out->labels.cols == W) {
+        for (const Run& q : out->runs) {
+            int* lab = out->labels[q.y];
+            std::fill(lab + q.x0, lab + q.x1 + 1, 0);
+        }
+    } else {
+        out->labels.create(H, W);
+        out->labels.setTo(0);
     }
 
     // Runs in raster order, row by row.
@@ -147,8 +136,6 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     }
 
     // The label image: 0 everywhere but at the variables.
-    out->labels.create(H, W);
-    out->labels.setTo(0);
     for (int r = 0; r < nr; ++r) {
         const Run& q = runs[r];
         int* lab = out->labels[q.y];

@@ -3,10 +3,46 @@
 /// Connected components of the variables of an inpainting problem: the unknown pixels, plus the
 /// known pixels within ring_px of them when a data term makes those variables too.
 
+#include <cstdint>
+#include <cstring>
 #include <opencv2/core.hpp>
 #include <vector>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 namespace vantage::dibr_internal {
+
+/// Bit 7 of the first zero byte of w (little-endian) is the lowest set bit of this (bits above
+/// it may be set wrongly; the lowest is exact); 0 when no byte is zero.
+inline std::uint64_t ZeroBytes(std::uint64_t w) {
+    return (w - 0x0101010101010101ull) & ~w & 0x8080808080808080ull;
+}
+
+/// The first byte at or after x (before W) that is zero (`zero` true) or non-zero; W if none.
+/// Sixteen (SSE2) or eight bytes at a time: holes are a small part of a depth map, and long runs
+/// of either kind are common.
+inline int NextByte(const std::uint8_t* m, int x, int W, bool zero) {
+#ifdef __SSE2__
+    const __m128i z = _mm_setzero_si128();
+    for (; x + 16 <= W; x += 16) {
+        const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(m + x));
+        auto hit = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(v, z)));
+        if (!zero) hit ^= 0xffffu;
+        if (hit != 0) return x + __builtin_ctz(hit);
+    }
+#endif
+    for (; x + 8 <= W; x += 8) {
+        std::uint64_t w;
+        std::memcpy(&w, m + x, 8);
+        const std::uint64_t hit = zero ? ZeroBytes(w) : w;
+        if (hit != 0) return x + (__builtin_ctzll(hit) >> 3);
+    }
+    for (; x < W; ++x) {
+        if ((m[x] == 0) == zero) return x;
+    }
+    return W;
+}
 
 /// A run of variables in one image row: columns [x0, x1].
 struct Run {
@@ -14,7 +50,9 @@ struct Run {
 };
 
 /// Components of one image. Component c has label c + 1 in labels (0 = not a variable);
-/// components are numbered in raster order of their first pixel.
+/// components are numbered in raster order of their first pixel. Kept between calls of
+/// FindComponents, which clears only the previous variables' labels (the runs) when the image
+/// size is unchanged: callers do not write to it.
 struct Components {
     cv::Mat1i labels;
     std::vector<cv::Rect> boxes;  // bounding box of each component's variables
