@@ -281,11 +281,61 @@ void InitialFill(const BandInputs& in, const BandComponent& comp, Band* band) {
     });
 }
 
+// One image row's inputs to SetValues.
+struct PixelRow {
+    const std::uint8_t* known;
+    const float* image;
+    const int* labels;
+    const int* labels_below;  // (any row when there is none below: masked by has_below)
+    const float* weights;     // null: g = 1
+    bool has_below, data_term;
+    int label, width, edge_y;
+};
+
+// Values, variables, data weights, edge bits and radii of columns [x0, x1) of a row, stored
+// from base + x0 on. Selects, not branches (known and unknown pixels alternate irregularly):
+// every store is unconditional, of the value or of the 0 the storage already holds. The last
+// column of the image is taken apart (no pixel right of it to read).
+template <int C>
+void SetValues(const PixelRow& r,
+               int base,
+               int x0,
+               int x1,
+               float* tmp,
+               float* fv,
+               float* lambda,
+               float* radius,
+               std::uint8_t* var,
+               std::uint8_t* edge) {
+    const auto one = [&](int x, bool right_exists) {
+        const std::size_t i = static_cast<std::size_t>(base + x);
+        const bool k = r.known[x] != 0;
+        for (int c = 0; c < C; ++c) {
+            const float v = k ? r.image[x * C + c] : 0.f;
+            tmp[i * C + c] = v;
+            fv[i * C + c] = v;
+        }
+        const bool v = r.labels[x] == r.label;
+        var[i] = v;
+        lambda[i] = v && k && r.data_term ? 1.f : 0.f;
+        edge[i] = static_cast<std::uint8_t>((right_exists ? 1 : 0) | r.edge_y);
+        const bool right = right_exists && r.labels[x + 1] == r.label;
+        const bool below = r.has_below && r.labels_below[x] == r.label;
+        const float g = r.weights != nullptr ? r.weights[x] : 1.f;
+        radius[i] = v || right || below ? g : 0.f;
+    };
+    const int inner = std::min(x1, r.width - 1);
+    for (int x = x0; x < inner; ++x) one(x, true);
+    for (int x = std::max(inner, x0); x < x1; ++x) one(x, false);
+}
+
 // The box of the known values among the 8 neighbours of the runs of variables (rows vy0 to
 // vy1, run_rows[y - vy0] the first run of row y): the rows above, at and below each run, one
-// column wider on either side. C is known at compile time so that the running minima and
-// maxima stay in registers (in memory, every pixel waited for the store of the one before:
-// 2.5 ns a pixel).
+// column wider on either side, and with a data term the known variables themselves. The
+// component is 8-connected, so the unknown pixels there are its own runs: in the rows above
+// and below only the gaps between their runs are read, and in the run's own row only its two
+// ends, or the whole run with a data term (a blob costs its outline, not its area). C is known
+// at compile time so that the running minima and maxima stay in registers.
 template <int C>
 void KnownBox(const BandInputs& in,
               const std::vector<Interval>& runs,
@@ -303,37 +353,52 @@ void KnownBox(const BandInputs& in,
         lo[c] = kInf;
         hi[c] = -kInf;
     }
-    // Known pixels [x0, x1] of row yy into the running box (local minima and maxima first:
-    // one dependency chain per interval, not per pixel).
+    // Known pixels of [x0, x1] in row yy into the box (the mask is still asked: a select).
     const auto scan = [&](int yy, int x0, int x1) {
         const std::uint8_t* kn = known[yy];
         const float* img = image.ptr<float>(yy);
-        float l[C], h[C];
-        for (int c = 0; c < C; ++c) {
-            l[c] = kInf;
-            h[c] = -kInf;
-        }
         for (int xx = x0; xx <= x1; ++xx) {
             const bool k = kn[xx] != 0;
             for (int c = 0; c < C; ++c) {
                 const float v = img[xx * C + c];
-                l[c] = std::min(l[c], k ? v : kInf);
-                h[c] = std::max(h[c], k ? v : -kInf);
+                lo[c] = std::min(lo[c], k ? v : kInf);
+                hi[c] = std::max(hi[c], k ? v : -kInf);
             }
         }
-        for (int c = 0; c < C; ++c) {
-            lo[c] = std::min(lo[c], l[c]);
-            hi[c] = std::max(hi[c], h[c]);
-        }
+    };
+    const auto row_first = [&](int yy) { return yy >= vy0 && yy <= vy1 ? run_rows[yy - vy0] : 0; };
+    const auto row_end = [&](int yy) {
+        return yy >= vy0 && yy <= vy1 ? run_rows[yy - vy0 + 1] : 0;
     };
     for (int y = vy0; y <= vy1; ++y) {
+        // Per neighbour row: the first of its runs that may reach the current span (the spans
+        // of row y move right, so it only moves forward).
+        int first[2] = {row_first(y - 1), row_first(y + 1)};
+        const int end[2] = {row_end(y - 1), row_end(y + 1)};
         for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
             const int x0 = std::max(runs[j].lo - 1, 0), x1 = std::min(runs[j].hi + 1, W - 1);
-            if (y > 0) scan(y - 1, x0, x1);
-            // In the run's own row only its two ends can be known.
-            scan(y, x0, x0);
-            scan(y, x1, x1);
-            if (y + 1 < H) scan(y + 1, x0, x1);
+            if (in.data_term) {  // known variables see their own values
+                scan(y, x0, x1);
+            } else {
+                scan(y, x0, x0);
+                scan(y, x1, x1);
+            }
+            for (int side = 0; side < 2; ++side) {
+                const int yy = y - 1 + 2 * side;
+                if (yy < 0 || yy >= H) continue;
+                while (first[side] < end[side] && runs[first[side]].hi < x0) ++first[side];
+                int t = first[side];
+                for (int x = x0; x <= x1;) {
+                    if (t < end[side] && runs[t].lo <= x) {  // x lies in a run: skip it
+                        x = runs[t].hi + 1;
+                        ++t;
+                        continue;
+                    }
+                    const int gap_end = t < end[side] ? std::min(runs[t].lo - 1, x1) : x1;
+                    scan(yy, x, gap_end);
+                    x = gap_end + 1;
+                }
+            }
         }
     }
     for (int c = 0; c < C; ++c) {
@@ -537,21 +602,32 @@ bool AppendComponent(const BandInputs& in,
         const int* const lab_below = y + 1 < H ? labels[y + 1] : nullptr;
         const float* const wr = has_w ? (*in.weights)[y] : nullptr;
         const int edge_y = y + 1 < H ? 2 : 0;
+        PixelRow row{kn,
+                     img,
+                     lab,
+                     lab_below != nullptr ? lab_below : lab,
+                     wr,
+                     lab_below != nullptr,
+                     in.data_term,
+                     label,
+                     W,
+                     edge_y};
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
-            for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, W); ++x) {
-                const std::size_t i = static_cast<std::size_t>(pc.base + x);
-                if (kn[x]) {
-                    for (int c = 0; c < C; ++c) tmp[i * C + c] = fv[i * C + c] = img[x * C + c];
-                }
-                const bool v = lab[x] == label;
-                var[i] = v;
-                if (v && kn[x] && in.data_term) lambda[i] = 1.f;
-                edge[i] = static_cast<std::uint8_t>((x + 1 < W ? 1 : 0) | edge_y);
-                if (v || (x + 1 < W && lab[x + 1] == label) ||
-                    (lab_below != nullptr && lab_below[x] == label)) {
-                    radius[i] = wr ? wr[x] : 1.f;
-                }
+            const int x0 = std::max(pc.x0, 0), x1 = std::min(pc.x1, W);
+            switch (C) {
+                case 1:
+                    SetValues<1>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
+                    break;
+                case 2:
+                    SetValues<2>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
+                    break;
+                case 3:
+                    SetValues<3>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
+                    break;
+                default:
+                    SetValues<4>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
+                    break;
             }
         }
     });

@@ -178,6 +178,133 @@ TEST(TvOperators, RoundedSpansReadInsideTheStorageAndTouchNothingElse) {
     }
 }
 
+// The set-up against its definitions, pixel by pixel: for blobs, dropout lines, image borders
+// and a data ring, 1 and 3 channels, weights with exact zeros. Each component's box is the
+// range of the known values among its variables' 8 neighbours; every pixel a step reads is
+// stored once in its component's rows; a stored pixel holds its known value, its variable
+// flag, its edge bits, and g where it is a node (g > 0 and itself, its right or its lower
+// neighbour a variable), else 0; the warm start lies in the box.
+TEST(TvOperators, TheBandsBoxValuesAndRadiiMatchTheirDefinitions) {
+    std::mt19937 rng(41);
+    for (int trial = 0; trial < 24; ++trial) {
+        SCOPED_TRACE(trial);
+        const int C = trial % 3 == 2 ? 3 : 1;
+        const int ring = trial % 4 == 3 ? 2 : 0;
+        const int w = 12 + 5 * (trial % 7), h = 9 + 4 * (trial % 5);
+        cv::Mat image(h, w, CV_32FC(C));
+        std::uniform_real_distribution<float> u(0.5f, 4.f);
+        for (int y = 0; y < h; ++y) {
+            for (int x = 0; x < w * C; ++x) image.ptr<float>(y)[x] = u(rng);
+        }
+        cv::Mat1b hole = RandomHoles(w, h, &rng, 1 + trial % 4);
+        std::uniform_int_distribution<int> px(0, w - 1), py(0, h - 1);
+        for (int k = 0; k < 2; ++k) {  // dropout lines, some reaching a border
+            cv::line(hole, {px(rng), py(rng)}, {px(rng), py(rng)}, 255);
+        }
+        if (trial % 2) hole.col(0).rowRange(h / 3, h).setTo(255);
+        if (trial % 5 == 1) hole.row(h - 1).setTo(255);
+        const cv::Mat1b known = hole == 0;
+        cv::Mat1f g(h, w);
+        for (float& v : g) v = u(rng) / 4.f;
+        for (int k = 0; k < 6; ++k) g(py(rng), px(rng)) = 0.f;
+
+        dibr_internal::Components comps;
+        dibr_internal::FindComponents(known, ring, &comps);
+        dibr_internal::BandInputs in;
+        in.image = &image;
+        in.known = &known;
+        in.weights = &g;
+        in.components = &comps;
+        in.channels = C;
+        in.data_term = ring > 0;
+        dibr_internal::Band band;
+        std::vector<int> appended;  // component index of each band component
+        for (std::size_t c = 0; c < comps.boxes.size(); ++c) {
+            float constant[4];
+            if (dibr_internal::AppendComponent(in, static_cast<int>(c) + 1, comps.boxes[c], true,
+                                               &band, constant)) {
+                appended.push_back(static_cast<int>(c));
+            }
+        }
+        ASSERT_EQ(appended.size(), band.components.size());
+        const cv::Mat1i& lab = comps.labels;
+        const auto is_var = [&](int y, int x, int label) {
+            return y >= 0 && y < h && x >= 0 && x < w && lab(y, x) == label;
+        };
+        for (std::size_t k = 0; k < band.components.size(); ++k) {
+            const dibr_internal::BandComponent& comp = band.components[k];
+            const int label = appended[k] + 1;
+            ASSERT_EQ(comp.label, label);
+            // The box, by brute force over the image.
+            float lo[3], hi[3];
+            std::fill(lo, lo + 3, std::numeric_limits<float>::infinity());
+            std::fill(hi, hi + 3, -std::numeric_limits<float>::infinity());
+            for (int y = 0; y < h; ++y) {
+                for (int x = 0; x < w; ++x) {
+                    if (!known(y, x)) continue;
+                    bool near = false;
+                    for (int dy = -1; dy <= 1; ++dy) {
+                        for (int dx = -1; dx <= 1; ++dx) near |= is_var(y + dy, x + dx, label);
+                    }
+                    if (!near) continue;
+                    for (int c = 0; c < C; ++c) {
+                        lo[c] = std::min(lo[c], image.ptr<float>(y)[x * C + c]);
+                        hi[c] = std::max(hi[c], image.ptr<float>(y)[x * C + c]);
+                    }
+                }
+            }
+            for (int c = 0; c < C; ++c) {
+                EXPECT_EQ(comp.lo[c], lo[c]) << "component " << label << " channel " << c;
+                EXPECT_EQ(comp.hi[c], hi[c]) << "component " << label << " channel " << c;
+            }
+            // Stored pixels: where each lies, once, and what it holds.
+            cv::Mat1i index(h, w, -1);
+            for (int r = comp.row_begin; r < comp.row_end; ++r) {
+                const dibr_internal::SpanRow& row = band.rows[r];
+                for (int p = row.piece_begin; p < row.piece_end; ++p) {
+                    const dibr_internal::RowPiece& pc = band.pieces[p];
+                    for (int x = std::max(pc.x0, 0); x < std::min(pc.x1, w); ++x) {
+                        if (row.y < 0 || row.y >= h) continue;
+                        ASSERT_EQ(index(row.y, x), -1) << "stored twice";
+                        const int i = pc.base + x;
+                        index(row.y, x) = i;
+                        const std::size_t si = static_cast<std::size_t>(i);
+                        const bool v = lab(row.y, x) == label;
+                        EXPECT_EQ(band.var[si] != 0, v);
+                        const int edge = (x + 1 < w ? 1 : 0) | (row.y + 1 < h ? 2 : 0);
+                        EXPECT_EQ(band.edge[si], edge);
+                        const bool node =
+                            v || is_var(row.y, x + 1, label) || is_var(row.y + 1, x, label);
+                        EXPECT_EQ(band.radius[si], node ? g(row.y, x) : 0.f)
+                            << "(" << x << ", " << row.y << ")";
+                        for (int c = 0; c < C; ++c) {
+                            const float t = band.tmp[si * C + c];
+                            if (known(row.y, x)) {
+                                EXPECT_EQ(band.f[si * C + c], image.ptr<float>(row.y)[x * C + c]);
+                                EXPECT_EQ(t, image.ptr<float>(row.y)[x * C + c]);
+                            } else if (v) {
+                                EXPECT_GE(t, comp.lo[c]);  // the warm start, in the box
+                                EXPECT_LE(t, comp.hi[c]);
+                            }
+                        }
+                    }
+                }
+            }
+            // Every pixel a variable's steps read: itself and its 4 neighbours in the image.
+            for (int y = 0; y < h; ++y) {
+                for (int x = 0; x < w; ++x) {
+                    if (lab(y, x) != label) continue;
+                    EXPECT_GE(index(y, x), 0);
+                    if (x > 0) EXPECT_GE(index(y, x - 1), 0);
+                    if (x + 1 < w) EXPECT_GE(index(y, x + 1), 0);
+                    if (y > 0) EXPECT_GE(index(y - 1, x), 0);
+                    if (y + 1 < h) EXPECT_GE(index(y + 1, x), 0);
+                }
+            }
+        }
+    }
+}
+
 TEST(TvInpaint, ImageWithoutHolesIsReturnedAsIs) {
     std::mt19937 rng(3);
     const cv::Mat1f f = RandomImage(32, 24, &rng);
