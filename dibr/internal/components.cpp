@@ -1,5 +1,8 @@
 #include "dibr/internal/components.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -9,14 +12,33 @@
 namespace vantage::dibr_internal {
 namespace {
 
-// Appends the runs of pixels of row y that are variables (mask byte == 0 when `zero_is_var`,
-// else != 0) to runs, as [x0, x1] inclusive.
-void RowRuns(const std::uint8_t* m, int W, int y, bool zero_is_var, std::vector<Run>* runs) {
-    for (int x = NextByte(m, 0, W, zero_is_var); x < W;) {
+// Calls emit(x0, x1) for the runs of pixels of a row that are variables (mask byte == 0 when
+// `zero_is_var`, else != 0), [x0, x1] inclusive, left to right; returns their number.
+template <typename Emit>
+int RowRuns(const std::uint8_t* m, int W, bool zero_is_var, Emit&& emit) {
+    int n = 0;
+    for (int x = NextByte(m, 0, W, zero_is_var); x < W; ++n) {
         const int end = NextByte(m, x, W, !zero_is_var);
-        runs->push_back(Run{y, x, end - 1});
+        emit(x, end - 1);
         x = NextByte(m, end, W, zero_is_var);
     }
+    return n;
+}
+
+// Images of at least this many pixels have their rows scanned and labelled in parallel (the
+// result does not depend on it).
+constexpr std::int64_t kParallelPixels = 1 << 16;
+
+// Calls f(y) for every row, in parallel blocks of rows for a large image.
+template <typename F>
+void ForEachRow(int H, int W, F&& f) {
+    if (static_cast<std::int64_t>(H) * W < kParallelPixels) {
+        for (int y = 0; y < H; ++y) f(y);
+        return;
+    }
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 16), [&](const tbb::blocked_range<int>& r) {
+        for (int y = r.begin(); y != r.end(); ++y) f(y);
+    });
 }
 
 // Root of run r, halving the path on the way.
@@ -60,26 +82,43 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     }
 
     // The label image is kept between calls: only the previous call's variables are cleared.
-    if (out->labels.rows == H && out->labels.cols == W) {
-        for (const Run& q : out->runs) {
-            int* lab = out->labels[q.y];
-            std::fill(lab + q.x0, lab + q.x1 + 1, 0);
-        }
+    if (out->labels.rows == H && out->labels.cols == W &&
+        static_cast<int>(out->row_runs.size()) == H + 1) {
+        ForEachRow(H, W, [&](int y) {
+            int* lab = out->labels[y];
+            for (int k = out->row_runs[y]; k < out->row_runs[y + 1]; ++k) {
+                std::fill(lab + out->runs[k].x0, lab + out->runs[k].x1 + 1, 0);
+            }
+        });
     } else {
         out->labels.create(H, W);
         out->labels.setTo(0);
     }
 
-    // Runs in raster order, row by row.
+    // Runs in raster order, row by row (a large image: counted in parallel, then written at
+    // their rows' offsets in parallel).
     std::vector<Run>& runs = out->runs;
     std::vector<int>& row_begin = out->row_runs;
-    runs.clear();
     row_begin.assign(H + 1, 0);
-    for (int y = 0; y < H; ++y) {
-        row_begin[y] = static_cast<int>(runs.size());
-        RowRuns((*mask)[y], W, y, zero_is_var, &runs);
+    if (static_cast<std::int64_t>(H) * W < kParallelPixels) {
+        runs.clear();
+        for (int y = 0; y < H; ++y) {
+            RowRuns((*mask)[y], W, zero_is_var, [&](int x0, int x1) {
+                runs.push_back(Run{y, x0, x1});
+            });
+            row_begin[y + 1] = static_cast<int>(runs.size());
+        }
+    } else {
+        ForEachRow(H, W, [&](int y) {
+            row_begin[y + 1] = RowRuns((*mask)[y], W, zero_is_var, [](int, int) {});
+        });
+        std::partial_sum(row_begin.begin(), row_begin.end(), row_begin.begin());
+        runs.resize(static_cast<std::size_t>(row_begin[H]));
+        ForEachRow(H, W, [&](int y) {
+            Run* r = runs.data() + row_begin[y];
+            RowRuns((*mask)[y], W, zero_is_var, [&](int x0, int x1) { *r++ = Run{y, x0, x1}; });
+        });
     }
-    row_begin[H] = static_cast<int>(runs.size());
     const int nr = static_cast<int>(runs.size());
 
     // 8-connectivity: a run touches the runs of the row above that overlap it widened by one
@@ -136,11 +175,12 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     }
 
     // The label image: 0 everywhere but at the variables.
-    for (int r = 0; r < nr; ++r) {
-        const Run& q = runs[r];
-        int* lab = out->labels[q.y];
-        std::fill(lab + q.x0, lab + q.x1 + 1, parent[r] + 1);
-    }
+    ForEachRow(H, W, [&](int y) {
+        int* lab = out->labels[y];
+        for (int r = row_begin[y]; r < row_begin[y + 1]; ++r) {
+            std::fill(lab + runs[r].x0, lab + runs[r].x1 + 1, parent[r] + 1);
+        }
+    });
 
     out->order.resize(ncomp);
     std::iota(out->order.begin(), out->order.end(), 0);

@@ -69,12 +69,14 @@ void ExpectSameAsOpenCv(const cv::Mat1b& known, int ring_px, const dibr_internal
 
 TEST(Components, RandomMasksMatchOpenCvsLabelling) {
     std::mt19937 rng(7);
-    for (int trial = 0; trial < 40; ++trial) {
+    for (int trial = 0; trial < 44; ++trial) {
         SCOPED_TRACE(trial);
-        // Widths around the 8-pixel word the row scan skips, odd sizes, densities from sparse
-        // to mostly unknown (diagonal contacts, U shapes, long runs).
+        // Widths around the 8- and 16-pixel words the row scan skips, odd sizes, densities from
+        // sparse to mostly unknown (diagonal contacts, U shapes, long runs); the last trials
+        // large enough for the rows to be scanned and labelled in parallel.
         std::uniform_int_distribution<int> wd(1, 70), hd(1, 40);
-        const int W = wd(rng), H = hd(rng);
+        const bool large = trial >= 40;
+        const int W = large ? 301 + trial : wd(rng), H = large ? 233 : hd(rng);
         const double p = std::uniform_real_distribution<double>(0.02, 0.9)(rng);
         std::bernoulli_distribution unknown(p);
         cv::Mat1b known(H, W);
