@@ -4,6 +4,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <cfloat>
@@ -127,6 +128,9 @@ struct BatchRun {
     int block = 1;            // iterations per fork and join of the parallel sweep
     dibr_internal::DualRepair repair;  // the second certificate's graph and dual
     int repair_skips = 0;              // stopping tests to pass before the next repair
+    // The repair's graph built beside the iterations (see BandSolver::StartPreparing).
+    std::unique_ptr<tbb::task_group> preparing;
+    bool preparing_graph = false;
     // Per component at the last stopping test: the gap's node terms, box terms and energy
     // at the iterate's own dual (what the adaptive steps compare).
     std::vector<double> comp_nodes, comp_box, comp_energy;
@@ -145,6 +149,11 @@ constexpr float kMinStepGrowth = 1.5f;
 // Most stopping tests a batch passes without a repair of its dual after one that missed the
 // tolerance (see BandSolver::Advance).
 constexpr int kMaxRepairSkips = 3;
+
+// A test whose gap is within this factor of the repair's trigger starts building the repair's
+// graph beside the iterations that follow (built-in 320x180: the graph costs about 40 ns a free
+// variable, 0.35 ms, which the other thread spent waiting when it was built at the trigger).
+constexpr double kEarlyRepairGraph = 30.0;
 
 // Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
 inline double Huber(double r, double alpha) {
@@ -612,6 +621,7 @@ struct BandSolver {
             if (run->repair_skips > 0 && !last_test) {
                 --run->repair_skips;
             } else if (o.gap_tolerance > 0.f && st.gap <= o.dual_repair_trigger * tol) {
+                FinishPreparing(run);
                 if (!run->repair.prepared) dibr_internal::PrepareDualRepair(b, &run->repair);
                 dibr_internal::RepairDual(&b, &run->repair);
                 double energy = 0, gap = 0;
@@ -625,8 +635,33 @@ struct BandSolver {
                     ++run->repair_skips;
                 }
             }
+            FinishPreparing(run);  // before the steps change
             if (adapt) AdaptSteps(o, run);
+            // Approaching the trigger: the repair's graph is built beside the next iterations
+            // (they read what it reads and write none of it).
+            if (!run->repair.prepared && o.gap_tolerance > 0.f && o.dual_repair_trigger > 0.f &&
+                st.gap <= kEarlyRepairGraph * o.dual_repair_trigger * tol) {
+                StartPreparing(run);
+            }
         }
+    }
+
+    // Builds the repair's graph in a task of its own (a thread that waits for the iterations'
+    // joins or has nothing else to do takes it).
+    void StartPreparing(BatchRun* run) {
+        if (run->preparing_graph) return;
+        if (!run->preparing) run->preparing = std::make_unique<tbb::task_group>();
+        run->preparing_graph = true;
+        const dibr_internal::Band* band = &b;
+        dibr_internal::DualRepair* repair = &run->repair;
+        run->preparing->run([band, repair] { dibr_internal::PrepareDualRepair(*band, repair); });
+    }
+    // Waits for the graph StartPreparing began, if any (before anything writes the steps, and
+    // before Advance returns).
+    static void FinishPreparing(BatchRun* run) {
+        if (!run->preparing_graph) return;
+        run->preparing->wait();
+        run->preparing_graph = false;
     }
 
     // Each component's node terms, box terms and energy of the gap just taken (at the
@@ -791,7 +826,9 @@ void StartBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
 
 template <int C>
 void AdvanceBand(const TvInpaintOptions& o, int last, Band* band, BatchRun* run) {
-    BandSolver<C>(*band, o.relaxation).Advance(o, last, run);
+    BandSolver<C> solver(*band, o.relaxation);
+    solver.Advance(o, last, run);
+    solver.FinishPreparing(run);
 }
 
 // Calls f(std::integral_constant<int, C>()) for a run-time channel count C in [1, 4].
