@@ -152,8 +152,11 @@ constexpr int kMaxRepairSkips = 3;
 
 // A test whose gap is within this factor of the repair's trigger starts building the repair's
 // graph beside the iterations that follow (built-in 320x180: the graph costs about 40 ns a free
-// variable, 0.35 ms, which the other thread spent waiting when it was built at the trigger).
-constexpr double kEarlyRepairGraph = 30.0;
+// variable, 0.35 ms, which the other thread spent waiting when it was built at the trigger). A
+// graph built for a solve that stops before the trigger is wasted: 30 times the trigger cost
+// the capped solves of `vantage bench dibr` at 640x480 6%, whose gaps level off at 25 to 60
+// times the tolerance.
+constexpr double kEarlyRepairGraph = 3.0;
 
 // Huber norm h_alpha(r) of a gradient magnitude r >= 0 (thesis eq. 3.18; alpha = 0: r).
 inline double Huber(double r, double alpha) {
@@ -1140,32 +1143,32 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         in.initial = &s.initial;
     }
 
-    // One-pixel holes are exact; their energy counts in the relative gap of the call. They are
-    // solved in chunks beside the set-up of the batches (in the first round).
-    const auto solve_singles = [&](std::size_t j0, std::size_t j1) {
-        for (std::size_t j = j0; j < j1; ++j) {
-            const cv::Rect& box = comps.boxes[s.singles[j]];
-            ComponentStats& st = s.single_stats[j];
-            // Its 8 neighbours are known (or outside the image).
-            float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-            for (int yy = std::max(box.y - 1, 0); yy <= std::min(box.y + 1, image.rows - 1); ++yy) {
-                for (int xx = std::max(box.x - 1, 0); xx <= std::min(box.x + 1, image.cols - 1);
-                     ++xx) {
-                    if (!known(yy, xx)) continue;
-                    lo = std::min(lo, image.ptr<float>(yy)[xx]);
-                    hi = std::max(hi, image.ptr<float>(yy)[xx]);
-                }
-            }
-            res.image.ptr<float>(box.y)[box.x] =
-                lo == hi ? lo
-                         : SolveSinglePixel(in, box.y, box.x, o.huber_alpha, lo, hi, &st.energy);
-            st.exact = 1;
-            st.converged = true;
-            st.variables = 1;
-        }
-    };
-    constexpr std::size_t kSingleChunk = 64;
-    const std::size_t single_chunks = (s.singles.size() + kSingleChunk - 1) / kSingleChunk;
+    // One-pixel holes are exact; their energy counts in the relative gap of the call.
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.singles.size(), 64),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                          for (std::size_t j = r.begin(); j != r.end(); ++j) {
+                              const cv::Rect& box = comps.boxes[s.singles[j]];
+                              ComponentStats& st = s.single_stats[j];
+                              // Its 8 neighbours are known (or outside the image).
+                              float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+                              for (int yy = std::max(box.y - 1, 0);
+                                   yy <= std::min(box.y + 1, image.rows - 1); ++yy) {
+                                  for (int xx = std::max(box.x - 1, 0);
+                                       xx <= std::min(box.x + 1, image.cols - 1); ++xx) {
+                                      if (!known(yy, xx)) continue;
+                                      lo = std::min(lo, image.ptr<float>(yy)[xx]);
+                                      hi = std::max(hi, image.ptr<float>(yy)[xx]);
+                                  }
+                              }
+                              res.image.ptr<float>(box.y)[box.x] =
+                                  lo == hi ? lo
+                                           : SolveSinglePixel(in, box.y, box.x, o.huber_alpha, lo,
+                                                              hi, &st.energy);
+                              st.exact = 1;
+                              st.converged = true;
+                              st.variables = 1;
+                          }
+                      });
 
     // Set-up: the bands of the batches (independent problems: any order, any thread); the
     // components with a constant boundary are written at once. A batch is set up in the first
@@ -1215,6 +1218,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     // restore in `vantage bench dibr`, which stops at the default 400 iterations, rounds of
     // 400 nothing there.
     double exact_energy = 0;
+    for (const ComponentStats& st : s.single_stats) exact_energy += st.energy;
     bool all_within_gap = false;
     std::vector<int> active;
     constexpr int kRoundIterations = 400;
@@ -1227,19 +1231,10 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         for (int bi = 0; bi < nbatch; ++bi) {
             if (s.runs[bi].active) active.push_back(bi);
         }
-        const std::size_t chunks = round == 1 ? single_chunks : 0;
-        if (active.empty() && chunks == 0) break;
-        // The batches first (the largest leads), then the chunks of one-pixel holes.
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size() + chunks, 1),
+        if (active.empty()) break;
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size(), 1),
                           [&](const tbb::blocked_range<std::size_t>& r) {
                               for (std::size_t j = r.begin(); j != r.end(); ++j) {
-                                  if (j >= active.size()) {
-                                      const std::size_t c = j - active.size();
-                                      solve_singles(
-                                          c * kSingleChunk,
-                                          std::min((c + 1) * kSingleChunk, s.singles.size()));
-                                      continue;
-                                  }
                                   const int bi = active[j];
                                   if (round == 1) set_up(bi);
                                   if (!s.runs[bi].active) continue;
@@ -1249,10 +1244,6 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                                   });
                               }
                           });
-        if (round == 1) {
-            for (const ComponentStats& st : s.single_stats) exact_energy += st.energy;
-        }
-        if (active.empty()) break;
         double gap = 0, energy = exact_energy;
         for (int bi = 0; bi < nbatch; ++bi) {
             gap += s.runs[bi].st.gap;
