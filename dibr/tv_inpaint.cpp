@@ -834,21 +834,6 @@ void AdvanceBand(const TvInpaintOptions& o, int last, Band* band, BatchRun* run)
     solver.FinishPreparing(run);
 }
 
-// Calls f(std::integral_constant<int, C>()) for a run-time channel count C in [1, 4].
-template <typename F>
-void WithChannels(int channels, F&& f) {
-    switch (channels) {
-        case 1:
-            return f(std::integral_constant<int, 1>());
-        case 2:
-            return f(std::integral_constant<int, 2>());
-        case 3:
-            return f(std::integral_constant<int, 3>());
-        default:
-            return f(std::integral_constant<int, 4>());
-    }
-}
-
 }  // namespace
 
 struct TvInpainter::Scratch {
@@ -1204,7 +1189,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
         }
         st.converged = true;
         if (b.components.empty()) return;
-        WithChannels(C, [&](auto c) { StartBand<decltype(c)::value>(o, &b, &run); });
+        dibr_internal::WithChannels(C, [&](auto c) { StartBand<decltype(c)::value>(o, &b, &run); });
         run.active = true;
     };
 
@@ -1238,7 +1223,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                                   const int bi = active[j];
                                   if (round == 1) set_up(bi);
                                   if (!s.runs[bi].active) continue;
-                                  WithChannels(C, [&](auto c) {
+                                  dibr_internal::WithChannels(C, [&](auto c) {
                                       AdvanceBand<decltype(c)::value>(o, last, &s.bands[bi],
                                                                       &s.runs[bi]);
                                   });

@@ -122,17 +122,16 @@ bool PushRow(const float* v0,
 // (pixel-centre aligned: coarse pixel j is centred on fine pixels 2j and 2j + 1).
 template <int C>
 struct PullRow {
-    const float* v;
     int w;
     const float* top;  // the coarse rows above and below fine row y
     const float* bottom;
     float ty;
-    PullRow(const float* values, int width, int height, int y) : v(values), w(width) {
+    PullRow(const float* values, int width, int height, int y) : w(width) {
         const float cy = 0.5f * static_cast<float>(y) - 0.25f;
         const int y0 = static_cast<int>(std::floor(cy));
         ty = cy - static_cast<float>(y0);
-        top = v + static_cast<std::size_t>(std::clamp(y0, 0, height - 1)) * width * C;
-        bottom = v + static_cast<std::size_t>(std::clamp(y0 + 1, 0, height - 1)) * width * C;
+        top = values + static_cast<std::size_t>(std::clamp(y0, 0, height - 1)) * width * C;
+        bottom = values + static_cast<std::size_t>(std::clamp(y0 + 1, 0, height - 1)) * width * C;
     }
     float At(int x, int c) const {
         const float cx = 0.5f * static_cast<float>(x) - 0.25f;
@@ -471,20 +470,8 @@ bool AppendComponent(const BandInputs& in,
     }
     for (; row <= bbox.height; ++row) run_rows[row] = static_cast<int>(runs.size());
     float lo[kMaxChannels], hi[kMaxChannels];
-    switch (C) {
-        case 1:
-            KnownBox<1>(in, runs, run_rows, vy0, vy1, lo, hi);
-            break;
-        case 2:
-            KnownBox<2>(in, runs, run_rows, vy0, vy1, lo, hi);
-            break;
-        case 3:
-            KnownBox<3>(in, runs, run_rows, vy0, vy1, lo, hi);
-            break;
-        default:
-            KnownBox<4>(in, runs, run_rows, vy0, vy1, lo, hi);
-            break;
-    }
+    WithChannels(
+        C, [&](auto c) { KnownBox<decltype(c)::value>(in, runs, run_rows, vy0, vy1, lo, hi); });
     bool is_constant = true;
     for (int c = 0; c < C; ++c) {
         comp.lo[c] = lo[c];
@@ -615,20 +602,10 @@ bool AppendComponent(const BandInputs& in,
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
             const int x0 = std::max(pc.x0, 0), x1 = std::min(pc.x1, W);
-            switch (C) {
-                case 1:
-                    SetValues<1>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
-                    break;
-                case 2:
-                    SetValues<2>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
-                    break;
-                case 3:
-                    SetValues<3>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
-                    break;
-                default:
-                    SetValues<4>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var, edge);
-                    break;
-            }
+            WithChannels(C, [&](auto c) {
+                SetValues<decltype(c)::value>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var,
+                                              edge);
+            });
         }
     });
 
@@ -712,20 +689,7 @@ bool AppendComponent(const BandInputs& in,
     });
     if (!in.initial || in.initial_partial) {
         if (push_pull) {
-            switch (C) {
-                case 1:
-                    PushPull<1>(in, comp, band);
-                    break;
-                case 2:
-                    PushPull<2>(in, comp, band);
-                    break;
-                case 3:
-                    PushPull<3>(in, comp, band);
-                    break;
-                default:
-                    PushPull<4>(in, comp, band);
-                    break;
-            }
+            WithChannels(C, [&](auto c) { PushPull<decltype(c)::value>(in, comp, band); });
         } else {
             MidFill(in, comp, band);
         }

@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <limits>
 #include <opencv2/core.hpp>
+#include <type_traits>
 #include <vector>
 
 #include "dibr/internal/components.h"
@@ -83,6 +84,22 @@ struct BandComponent {
     float step_growth = 1.f;  // step_scale over its first value (adaptive steps; -1 once the
                               // component is back at its first steps for good)
 };
+
+/// Calls f(std::integral_constant<int, C>()) for a run-time channel count C in [1, 4]
+/// (kernels with the channel loop unrolled).
+template <typename F>
+void WithChannels(int channels, F&& f) {
+    switch (channels) {
+        case 1:
+            return f(std::integral_constant<int, 1>());
+        case 2:
+            return f(std::integral_constant<int, 2>());
+        case 3:
+            return f(std::integral_constant<int, 3>());
+        default:
+            return f(std::integral_constant<int, 4>());
+    }
+}
 
 /// Inputs shared by all components of one call.
 struct BandInputs {

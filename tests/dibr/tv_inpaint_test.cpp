@@ -295,10 +295,10 @@ TEST(TvOperators, TheBandsBoxValuesAndRadiiMatchTheirDefinitions) {
                 for (int x = 0; x < w; ++x) {
                     if (lab(y, x) != label) continue;
                     EXPECT_GE(index(y, x), 0);
-                    if (x > 0) EXPECT_GE(index(y, x - 1), 0);
-                    if (x + 1 < w) EXPECT_GE(index(y, x + 1), 0);
-                    if (y > 0) EXPECT_GE(index(y - 1, x), 0);
-                    if (y + 1 < h) EXPECT_GE(index(y + 1, x), 0);
+                    EXPECT_TRUE(x == 0 || index(y, x - 1) >= 0) << "(" << x << ", " << y << ")";
+                    EXPECT_TRUE(x + 1 == w || index(y, x + 1) >= 0) << "(" << x << ", " << y << ")";
+                    EXPECT_TRUE(y == 0 || index(y - 1, x) >= 0) << "(" << x << ", " << y << ")";
+                    EXPECT_TRUE(y + 1 == h || index(y + 1, x) >= 0) << "(" << x << ", " << y << ")";
                 }
             }
         }
