@@ -164,12 +164,20 @@ inline double Huber(double r, double alpha) {
     return r <= alpha ? r * r / (2 * alpha) : r - alpha / 2;
 }
 
+// Spans per chunk of the gap kernels' parallel loops at least. A gap is a few vectors per
+// span; chunks of 16 spans made a test cost about five iterations at 320x180. To the 1e-3 gap,
+// 2 threads, three rounds of the solver alone: 320x180 view 0 3.44 / 3.40 / 3.40 ms with 16,
+// 3.31 / 3.54 / 3.29 with 128, 3.36 / 3.36 / 3.32 with 64, 3.25 / 3.31 / 3.31 with 512; 640x480
+// view 0 19.9 / 20.0 / 19.7 ms with 16, 19.5 / 19.6 / 19.3 with 128; serial loops 3.50 and
+// 21.3 ms.
+constexpr int kGapSpansPerChunk = 128;
+
 // Calls f(j0, j1) on consecutive ranges of the n spans: in parallel chunks, or once for all.
 // The kernels loop over their range themselves, so a span costs no call of its own.
 template <typename F>
 void ForSpans(int n, bool parallel, F&& f) {
     if (parallel) {
-        tbb::parallel_for(tbb::blocked_range<int>(0, n, 16),
+        tbb::parallel_for(tbb::blocked_range<int>(0, n, kGapSpansPerChunk),
                           [&](const tbb::blocked_range<int>& r) { f(r.begin(), r.end()); });
     } else if (n > 0) {
         f(0, n);
