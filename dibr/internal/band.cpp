@@ -27,19 +27,6 @@ inline bool MoreThanOneThread() {
            tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism) > 1;
 }
 
-// Calls f(k) for k in [k0, k1): in parallel chunks of rows when `parallel` (f must then write
-// only what belongs to row k), else in order.
-template <typename F>
-void ForRows(int k0, int k1, bool parallel, F&& f) {
-    if (!parallel) {
-        for (int k = k0; k < k1; ++k) f(k);
-        return;
-    }
-    tbb::parallel_for(tbb::blocked_range<int>(k0, k1, 8), [&](const tbb::blocked_range<int>& r) {
-        for (int k = r.begin(); k != r.end(); ++k) f(k);
-    });
-}
-
 // Calls f(y, x, i) for every stored pixel of the component inside the image, i its storage index
 // (rows in parallel when `parallel`).
 template <typename F>
@@ -328,6 +315,15 @@ void SetValues(const PixelRow& r,
     for (int x = std::max(inner, x0); x < x1; ++x) one(x, false);
 }
 
+// The runs of image row y among a component's (rows vy0 to vy1, run_rows[y - vy0] the first
+// run of row y): [*first, *end), empty outside those rows.
+inline void RunsOfRow(const std::vector<int>& run_rows, int vy0, int vy1, int y, int* first,
+                      int* end) {
+    const bool in_rows = y >= vy0 && y <= vy1;
+    *first = in_rows ? run_rows[y - vy0] : 0;
+    *end = in_rows ? run_rows[y - vy0 + 1] : 0;
+}
+
 // The box of the known values among the 8 neighbours of the runs of variables (rows vy0 to
 // vy1, run_rows[y - vy0] the first run of row y): the rows above, at and below each run, one
 // column wider on either side, and with a data term the known variables themselves. The
@@ -365,15 +361,12 @@ void KnownBox(const BandInputs& in,
             }
         }
     };
-    const auto row_first = [&](int yy) { return yy >= vy0 && yy <= vy1 ? run_rows[yy - vy0] : 0; };
-    const auto row_end = [&](int yy) {
-        return yy >= vy0 && yy <= vy1 ? run_rows[yy - vy0 + 1] : 0;
-    };
     for (int y = vy0; y <= vy1; ++y) {
         // Per neighbour row: the first of its runs that may reach the current span (the spans
         // of row y move right, so it only moves forward).
-        int first[2] = {row_first(y - 1), row_first(y + 1)};
-        const int end[2] = {row_end(y - 1), row_end(y + 1)};
+        int first[2], end[2];
+        RunsOfRow(run_rows, vy0, vy1, y - 1, &first[0], &end[0]);
+        RunsOfRow(run_rows, vy0, vy1, y + 1, &first[1], &end[1]);
         for (int j = run_rows[y - vy0]; j < run_rows[y - vy0 + 1]; ++j) {
             const int x0 = std::max(runs[j].lo - 1, 0), x1 = std::min(runs[j].hi + 1, W - 1);
             if (in.data_term) {  // known variables see their own values
@@ -492,11 +485,6 @@ bool AppendComponent(const BandInputs& in,
     // the three takes the intervals in column order. Stored pixels at most kMergeGap apart make
     // one piece, as the kernels' spans do, so that a span never leaves its piece (padding:
     // columns -1 and width may be stored).
-    const auto row_runs = [&](int y, int* first, int* end) {
-        const bool in_box = y >= vy0 && y <= vy1;
-        *first = in_box ? run_rows[y - vy0] : 0;
-        *end = in_box ? run_rows[y - vy0 + 1] : 0;
-    };
     const int nrows = bbox.height + 2;
     comp.row_begin = static_cast<int>(band->rows.size());
     comp.row_end = comp.row_begin + nrows;
@@ -505,9 +493,9 @@ bool AppendComponent(const BandInputs& in,
     for (int k = 0; k < nrows; ++k) {
         const int y = vy0 - 1 + k;
         int a0, a1, m0, m1, b0, b1;  // runs of rows y - 1, y and y + 1
-        row_runs(y - 1, &a0, &a1);
-        row_runs(y, &m0, &m1);
-        row_runs(y + 1, &b0, &b1);
+        RunsOfRow(run_rows, vy0, vy1, y - 1, &a0, &a1);
+        RunsOfRow(run_rows, vy0, vy1, y, &m0, &m1);
+        RunsOfRow(run_rows, vy0, vy1, y + 1, &b0, &b1);
         const int below_hi = y >= 0 ? 1 : 0;
         SpanRow r;
         r.y = y;
@@ -649,14 +637,14 @@ bool AppendComponent(const BandInputs& in,
                 for (int x = x0; x < x1; ++x) {
                     const int i = pc.base + x;
                     const float g = radius[i];
-                    const bool ex = (edge[i] & 1) != 0, ey = (edge[i] & 2) != 0 && has_below;
+                    const bool ex = (edge[i] & 1) != 0, ey = (edge[i] & 2) != 0;
                     const int vx = ex ? int(var[i]) + int(var[i + 1]) : 0;
-                    const int vy = ey ? int(var[i]) + int(var[i + down]) : 0;
+                    const int vy = ey && has_below ? int(var[i]) + int(var[i + down]) : 0;
                     const int nv = std::max(std::max(vx, vy), 1);
                     const float s = pre ? g / static_cast<float>(nv) : 1.f;
                     const bool node = g > 0.f;
                     sx[i] = node && ex ? s : 0.f;
-                    sy[i] = node && (edge[i] & 2) != 0 ? s : 0.f;
+                    sy[i] = node && ey ? s : 0.f;
                     const float sh = pre ? 1.f / static_cast<float>(nv) : 1.f / g;
                     shrink[i] = node ? sh : 0.f;
                 }
@@ -782,11 +770,10 @@ void Finalize(float step_scale,
         // are merged (inactive nodes keep p = 0: zero radius; fixed pixels keep their value:
         // zero tau), and each span is rounded up to whole vectors over the row's inactive
         // nodes, fixed pixels and slack, so no scalar remainder loop runs.
-        // Runs of members of piece pc at most kMergeGap apart whose neighbours in the row
-        // `next` (below or above) lie in one piece of it, each rounded up to whole vectors but
-        // not past cap nor into the next run. emit(i0, i1, offset to the neighbour row).
-        // Members are found as runs of non-zero bytes of `mask` (NextByte), each split where
-        // its neighbours change piece in the row `next`.
+        // Runs of members (non-zero bytes of `mask`, found by NextByte) of piece pc at most
+        // kMergeGap apart whose neighbours in the row `next` (below or above) lie in one piece
+        // of it, each rounded up to whole vectors but not past cap nor into the next run.
+        // emit(i0, i1, offset to the neighbour row).
         const auto runs = [&](const RowPiece& pc, const SpanRow& next, int cap,
                               const std::uint8_t* mask, auto&& emit) {
             PieceCursor other(*band, next);

@@ -1,7 +1,5 @@
 #include "dibr/internal/components.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cstdint>
@@ -29,17 +27,6 @@ int RowRuns(const std::uint8_t* m, int W, bool zero_is_var, Emit&& emit) {
 // result does not depend on it).
 constexpr std::int64_t kParallelPixels = 1 << 16;
 
-// Calls f(y) for every row, in parallel blocks of rows for a large image.
-template <typename F>
-void ForEachRow(int H, int W, F&& f) {
-    if (static_cast<std::int64_t>(H) * W < kParallelPixels) {
-        for (int y = 0; y < H; ++y) f(y);
-        return;
-    }
-    tbb::parallel_for(tbb::blocked_range<int>(0, H, 16), [&](const tbb::blocked_range<int>& r) {
-        for (int y = r.begin(); y != r.end(); ++y) f(y);
-    });
-}
 
 // Root of run r, halving the path on the way.
 inline int Find(std::vector<int>& parent, int r) {
@@ -67,6 +54,7 @@ inline void Union(std::vector<int>& parent, int a, int b) {
 
 void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     const int W = known.cols, H = known.rows;
+    const bool parallel = static_cast<std::int64_t>(H) * W >= kParallelPixels;
     // The mask whose runs are the variables: the unknown pixels of `known` (bytes equal to 0),
     // or with a data ring, the non-zero bytes of the dilated unknown mask.
     cv::Mat1b dilated;
@@ -84,7 +72,7 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     // The label image is kept between calls: only the previous call's variables are cleared.
     if (out->labels.rows == H && out->labels.cols == W &&
         static_cast<int>(out->row_runs.size()) == H + 1) {
-        ForEachRow(H, W, [&](int y) {
+        ForRows(0, H, parallel, [&](int y) {
             int* lab = out->labels[y];
             for (int k = out->row_runs[y]; k < out->row_runs[y + 1]; ++k) {
                 std::fill(lab + out->runs[k].x0, lab + out->runs[k].x1 + 1, 0);
@@ -100,7 +88,7 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     std::vector<Run>& runs = out->runs;
     std::vector<int>& row_begin = out->row_runs;
     row_begin.assign(H + 1, 0);
-    if (static_cast<std::int64_t>(H) * W < kParallelPixels) {
+    if (!parallel) {
         runs.clear();
         for (int y = 0; y < H; ++y) {
             RowRuns((*mask)[y], W, zero_is_var, [&](int x0, int x1) {
@@ -109,12 +97,12 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
             row_begin[y + 1] = static_cast<int>(runs.size());
         }
     } else {
-        ForEachRow(H, W, [&](int y) {
+        ForRows(0, H, parallel, [&](int y) {
             row_begin[y + 1] = RowRuns((*mask)[y], W, zero_is_var, [](int, int) {});
         });
         std::partial_sum(row_begin.begin(), row_begin.end(), row_begin.begin());
         runs.resize(static_cast<std::size_t>(row_begin[H]));
-        ForEachRow(H, W, [&](int y) {
+        ForRows(0, H, parallel, [&](int y) {
             Run* r = runs.data() + row_begin[y];
             RowRuns((*mask)[y], W, zero_is_var, [&](int x0, int x1) { *r++ = Run{y, x0, x1}; });
         });
@@ -175,7 +163,7 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     }
 
     // The label image: 0 everywhere but at the variables.
-    ForEachRow(H, W, [&](int y) {
+    ForRows(0, H, parallel, [&](int y) {
         int* lab = out->labels[y];
         for (int r = row_begin[y]; r < row_begin[y + 1]; ++r) {
             std::fill(lab + runs[r].x0, lab + runs[r].x1 + 1, parent[r] + 1);

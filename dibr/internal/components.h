@@ -6,12 +6,27 @@
 #include <cstdint>
 #include <cstring>
 #include <opencv2/core.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <vector>
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
 
 namespace vantage::dibr_internal {
+
+/// Calls f(k) for k in [k0, k1): in parallel chunks of rows when `parallel` (f must then write
+/// only what belongs to row k), else in order.
+template <typename F>
+void ForRows(int k0, int k1, bool parallel, F&& f) {
+    if (!parallel) {
+        for (int k = k0; k < k1; ++k) f(k);
+        return;
+    }
+    tbb::parallel_for(tbb::blocked_range<int>(k0, k1, 8), [&](const tbb::blocked_range<int>& r) {
+        for (int k = r.begin(); k != r.end(); ++k) f(k);
+    });
+}
 
 /// Bit 7 of the first zero byte of w (little-endian) is the lowest set bit of this (bits above
 /// it may be set wrongly; the lowest is exact); 0 when no byte is zero.
