@@ -874,12 +874,22 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 const float h = 0.5f * z_per_voxel;
                 float za = 0, fa = 0, zb = 0, fb = 0;
                 bool found = false;
-                {  // First try half a voxel around the nearest samples' crossing.
+                {  // First try half a voxel around the nearest samples' crossing, then
+                    // around the secant root of those two samples if they are on one side
+                    // and it lies within two voxels (as a resolve's bracket does).
                     const float z_est = prev_z + (z - prev_z) * prev_v / (prev_v - val);
                     za = z_est - h;
                     zb = z_est + h;
-                    found = t.march.Trilinear(at(za), &fa) && fa > 0.f &&
-                            t.march.Trilinear(at(zb), &fb) && fb <= 0.f;
+                    for (int attempt = 0; attempt < 2 && !found; ++attempt) {
+                        if (!t.march.Trilinear(at(za), &fa) || !t.march.Trilinear(at(zb), &fb))
+                            break;
+                        found = fa > 0.f && fb <= 0.f;
+                        if (found || fa == fb) break;
+                        const float z0 = refine(za, fa, zb, fb);
+                        if (!(std::abs(z0 - z_est) <= 4.f * h)) break;
+                        za = z0 - h;
+                        zb = z0 + h;
+                    }
                 }
                 bool have_a = false;
                 if (!found) {  // ... else scan from a voxel before to one after
