@@ -28,6 +28,8 @@ constexpr float kCoarseSpreadVoxels = 3.f;
 constexpr float kInf = std::numeric_limits<float>::infinity();
 // Least interpolation weight of observed corners for a trilinear sample to count.
 constexpr float kMinCellWeight = 0.75f;
+// The flat tolerance of the grid before the last one, as a fraction of interpolate_flat_voxels.
+constexpr float kUpFlatScale = 0.5f;
 
 /// floor() to int without a libm call.
 inline int FloorInt(float x) {
@@ -1060,6 +1062,33 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                           });
     };
     const bool c2f = options.coarse_to_fine;
+    // Flat points of a grid: hits whose 4 neighbours hit and whose depth is within tol of the 1/z
+    // interpolation of either pair of opposite neighbours (1/z is affine in the pixel over a
+    // plane). Between flat points the surface is smooth at the grid's spacing, so their
+    // interpolation stands for the points' or pixels' own brackets.
+    const float flat_tol = options.interpolate_flat_voxels * voxel_m;
+    const auto mark_flat = [](const Grid& g, float tol, std::vector<std::uint8_t>* flat) {
+        flat->assign(g.z.size(), 0);
+        const int nu = g.nu;
+        tbb::parallel_for(
+            tbb::blocked_range<int>(1, std::max(1, g.nv - 1)),
+            [&](const tbb::blocked_range<int>& r) {
+                for (int j = r.begin(); j != r.end(); ++j) {
+                    for (int i = 1; i + 1 < nu; ++i) {
+                        const std::size_t k = static_cast<std::size_t>(j) * nu + i;
+                        // Inverse depths: of the point, and left, right, up, down of it.
+                        const float i0 = g.inv[k], il = g.inv[k - 1], ir = g.inv[k + 1],
+                                    iu = g.inv[k - nu], id = g.inv[k + nu];
+                        if (!(i0 > 0.f && il > 0.f && ir > 0.f && iu > 0.f && id > 0.f)) continue;
+                        // Depth off the neighbours' interpolation, to first order in 1/z.
+                        const float z = g.z[k], s = 0.5f * z * z;
+                        const float du = std::abs(2.f * i0 - il - ir) * s,
+                                    dv = std::abs(2.f * i0 - iu - id) * s;
+                        (*flat)[k] = du <= tol && dv <= tol;
+                    }
+                }
+            });
+    };
     // The grids, coarsest first: spacing S, S / 2, ..., kMid pixels (S = CoarseSpacing(K)).
     const int coarse_spacing = c2f ? options.CoarseSpacing(K) : 0;
     std::size_t levels = 0;
@@ -1077,6 +1106,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     const Grid& mid = c2f ? grids_.back() : kNoGrid;  // the 2-pixel grid
     const int nmu = mid.nu;
     flat_.assign(mid.z.size(), 0);
+    const float up_flat_tol = flat_tol * kUpFlatScale;
     tbb::enumerable_thread_specific<std::size_t> interpolated(0);
     if (c2f) {
         // The coarse grid marches.
@@ -1100,9 +1130,13 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         for (std::size_t level = 1; level < grids_.size(); ++level) {
             const Grid& up = grids_[level - 1];
             Grid& g = grids_[level];
+            // The last grid's points between flat points of the one before it interpolate.
+            const bool up_flat = up_flat_tol > 0.f && level + 1 == grids_.size();
+            if (up_flat) mark_flat(up, up_flat_tol, &up_flat_);
             tbb::parallel_for(
                 tbb::blocked_range<int>(0, g.nv), [&](const tbb::blocked_range<int>& r) {
                     Task t(volume, min_w, index_ptr, nullptr);
+                    std::size_t n_up_interpolated = 0;
                     for (int j = r.begin(); j != r.end(); ++j) {
                         for (int i = 0; i < g.nu; ++i) {
                             const int u = i * g.spacing, v = j * g.spacing;
@@ -1115,39 +1149,31 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                             std::size_t idx[4];
                             if (!tile_range(u, v, &z_lo, &z_hi)) continue;
                             cell(up, i, j, c, ci, &au, &av, idx);
+                            if (up_flat) {
+                                const float w[4] = {(1 - au) * (1 - av), au * (1 - av),
+                                                    (1 - au) * av, au * av};
+                                bool ok = true;
+                                float inv = 0.f;
+                                for (int k = 0; k < 4; ++k) {
+                                    ok &= w[k] == 0.f || up_flat_[idx[k]] != 0;
+                                    inv += w[k] * ci[k];
+                                }
+                                if (ok) {
+                                    out_z = 1.f / inv;
+                                    ++n_up_interpolated;
+                                    continue;
+                                }
+                            }
                             out_z = resolve(t, u, v, c, ci, au, av, z_lo, z_hi);
                         }
                     }
                     steps.local() += t.steps;
+                    interpolated.local() += n_up_interpolated;
                 });
             invert(g);
         }
-        // Flat points of the 2-pixel grid: hits whose 4 neighbours hit and whose depth is within
-        // flat_tol of the 1/z interpolation of either pair of opposite neighbours (1/z is affine
-        // in the pixel over a plane). Between flat points the surface is smooth at the grid's
-        // spacing, so their interpolation stands for the pixels' own brackets.
-        const float flat_tol = options.interpolate_flat_voxels * voxel_m;
-        if (flat_tol > 0.f) {
-            tbb::parallel_for(
-                tbb::blocked_range<int>(1, std::max(1, mid.nv - 1)),
-                [&](const tbb::blocked_range<int>& r) {
-                    for (int j = r.begin(); j != r.end(); ++j) {
-                        for (int i = 1; i + 1 < nmu; ++i) {
-                            const std::size_t k = static_cast<std::size_t>(j) * nmu + i;
-                            // Inverse depths: of the point, and left, right, up, down of it.
-                            const float i0 = mid.inv[k], il = mid.inv[k - 1], ir = mid.inv[k + 1],
-                                        iu = mid.inv[k - nmu], id = mid.inv[k + nmu];
-                            if (!(i0 > 0.f && il > 0.f && ir > 0.f && iu > 0.f && id > 0.f))
-                                continue;
-                            // Depth off the neighbours' interpolation, to first order in 1/z.
-                            const float z = mid.z[k], s = 0.5f * z * z;
-                            const float du = std::abs(2.f * i0 - il - ir) * s,
-                                        dv = std::abs(2.f * i0 - iu - id) * s;
-                            flat_[k] = du <= flat_tol && dv <= flat_tol;
-                        }
-                    }
-                });
-        }
+        // Flat points of the 2-pixel grid, for the last level.
+        if (flat_tol > 0.f) mark_flat(mid, flat_tol, &flat_);
     }
     // Every pixel: the grids' own, a flat interpolation, or its own bracket or march. Per row,
     // the flat interpolations come first, in loops without branches over the 2-pixel grid's

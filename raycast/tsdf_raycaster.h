@@ -118,6 +118,7 @@ class TsdfRaycaster {
     };
     std::vector<Grid> grids_;                  // coarse_to_fine's grids, coarsest first
     std::vector<std::uint8_t> flat_;           // 2-pixel grid points that are flat
+    std::vector<std::uint8_t> up_flat_;        // flat points of the grid before it
 };
 
 /// Convenience: one raycast without keeping the raycaster.
