@@ -29,7 +29,11 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // Least interpolation weight of observed corners for a trilinear sample to count.
 constexpr float kMinCellWeight = 0.75f;
 // The flat tolerance of the grid before the last one, as a fraction of interpolate_flat_voxels.
-constexpr float kUpFlatScale = 0.5f;
+constexpr float kUpFlatScale = 0.4f;
+// A bracketed point of the 2-pixel grid whose second difference along a row (or column) exceeds
+// the flat tolerance still counts as flat along it when its mean second difference over twice the
+// spacing does not and its two neighbours' depths differ by at most this many voxels.
+constexpr float kFlatSteepVoxels = 3.f;
 
 /// floor() to int without a libm call.
 inline int FloorInt(float x) {
@@ -1062,14 +1066,36 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                           });
     };
     const bool c2f = options.coarse_to_fine;
-    // Flat points of a grid: hits whose 4 neighbours hit and whose depth is within tol of the 1/z
-    // interpolation of either pair of opposite neighbours (1/z is affine in the pixel over a
-    // plane). Between flat points the surface is smooth at the grid's spacing, so their
-    // interpolation stands for the points' or pixels' own brackets.
+    // Flat points of a grid: hits whose 4 neighbours hit and whose depth, along the row and along
+    // the column, is within tol of the 1/z interpolation of the two neighbours (1/z is affine in
+    // the pixel over a plane), or, for a point marked in `exact` (bracketed, not interpolated),
+    // whose mean second difference over twice the spacing is. Between flat points the surface is
+    // smooth at the grid's spacing, so their interpolation stands for the points' or pixels' own
+    // brackets.
     const float flat_tol = options.interpolate_flat_voxels * voxel_m;
-    const auto mark_flat = [](const Grid& g, float tol, std::vector<std::uint8_t>* flat) {
+    const float steep_m = kFlatSteepVoxels * voxel_m;
+    const auto mark_flat = [&](const Grid& g, float tol, std::vector<std::uint8_t>* flat,
+                               const std::vector<std::uint8_t>* exact) {
         flat->assign(g.z.size(), 0);
-        const int nu = g.nu;
+        const int nu = g.nu, nv = g.nv;
+        // Along the axis of stride `stride` through point k (position `pos` of `n` on it), whose
+        // second difference is d (s: z^2 / 2, from 1/z to depth): flat if d <= tol, else, if k is
+        // exact, if the mean over it and its two neighbours is: (i[-1] + i[1] - i[-2] - i[2]) / 3.
+        // The mean does not read the point itself and has about a quarter of the noise of its
+        // second difference, the same value over a constant curvature, but a third of it at a
+        // crease; it is taken only where the neighbours' depths differ by at most steep_m (not
+        // grazing: near a silhouette the curvature changes too fast for it).
+        const auto flat_along = [&](const float* inv, std::size_t k, std::ptrdiff_t stride, int pos,
+                                    int n, float d, float s) {
+            if (d <= tol) return true;
+            if (exact == nullptr || !(*exact)[k]) return false;
+            if (pos < 2 || pos + 2 >= n) return false;
+            const float* q = inv + k;
+            const float a2 = q[-2 * stride], a1 = q[-stride], b1 = q[stride], b2 = q[2 * stride];
+            if (!(a2 > 0.f && b2 > 0.f)) return false;
+            return std::abs(a1 + b1 - a2 - b2) * s <= 3.f * tol &&
+                   std::abs(1.f / a1 - 1.f / b1) <= steep_m;
+        };
         tbb::parallel_for(
             tbb::blocked_range<int>(1, std::max(1, g.nv - 1)),
             [&](const tbb::blocked_range<int>& r) {
@@ -1084,7 +1110,8 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                         const float z = g.z[k], s = 0.5f * z * z;
                         const float du = std::abs(2.f * i0 - il - ir) * s,
                                     dv = std::abs(2.f * i0 - iu - id) * s;
-                        (*flat)[k] = du <= tol && dv <= tol;
+                        (*flat)[k] = flat_along(g.inv.data(), k, 1, i, nu, du, s) &&
+                                     flat_along(g.inv.data(), k, nu, j, nv, dv, s);
                     }
                 }
             });
@@ -1132,7 +1159,8 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             Grid& g = grids_[level];
             // The last grid's points between flat points of the one before it interpolate.
             const bool up_flat = up_flat_tol > 0.f && level + 1 == grids_.size();
-            if (up_flat) mark_flat(up, up_flat_tol, &up_flat_);
+            if (up_flat) mark_flat(up, up_flat_tol, &up_flat_, nullptr);
+            if (level + 1 == grids_.size()) exact_.assign(g.z.size(), 1);  // until interpolated
             tbb::parallel_for(
                 tbb::blocked_range<int>(0, g.nv), [&](const tbb::blocked_range<int>& r) {
                     Task t(volume, min_w, index_ptr, nullptr);
@@ -1159,6 +1187,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                                     inv += w[k] * ci[k];
                                 }
                                 if (ok) {
+                                    exact_[static_cast<std::size_t>(j) * g.nu + i] = 0;
                                     out_z = 1.f / inv;
                                     ++n_up_interpolated;
                                     continue;
@@ -1173,7 +1202,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             invert(g);
         }
         // Flat points of the 2-pixel grid, for the last level.
-        if (flat_tol > 0.f) mark_flat(mid, flat_tol, &flat_);
+        if (flat_tol > 0.f) mark_flat(mid, flat_tol, &flat_, &exact_);
     }
     // Every pixel: the grids' own, a flat interpolation, or its own bracket or march. Per row,
     // the flat interpolations come first, in loops without branches over the 2-pixel grid's

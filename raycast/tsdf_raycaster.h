@@ -43,13 +43,17 @@ struct RaycastOptions {
     /// size: 4 pixels at fx 262 (320x180 crops of a 640x480 Kinect), 8 at fx 525 (640x480). A
     /// larger spacing than that is faster and loses more small surfaces.
     int coarse_spacing = 0;
-    /// With coarse_to_fine, every 2nd pixel of every 2nd row is then bracketed (or marched) from
-    /// the grid before it, and a remaining pixel whose surrounding points of that 2-pixel grid are
-    /// all flat takes the interpolation of their 1/z instead of a bracket of its own. A point is
-    /// flat when it and its 4 neighbours on the grid hit and its depth lies within this many
-    /// voxels of the 1/z interpolation of each pair of opposite neighbours: the surface is
+    /// With coarse_to_fine, a remaining pixel whose surrounding points of the 2-pixel grid are all
+    /// flat takes the interpolation of their 1/z instead of a bracket of its own. A point is flat
+    /// when it and its 4 neighbours on the grid hit and, along the row and along the column, its
+    /// depth lies within this many voxels of the 1/z interpolation of its two neighbours, or,
+    /// where the fused surface's noise puts a bracketed point farther, the mean of that second
+    /// difference over it and its two neighbours does (their depths at most 3 voxels apart: not
+    /// at a grazing surface; a crease of up to 3 times this passes for noise). The surface is
     /// smooth there at the grid's spacing, and the interpolated pixels differ from their own
-    /// brackets by about a quarter of this. 0 = every pixel brackets.
+    /// brackets by about a quarter of this. Likewise a point of the 2-pixel grid between flat
+    /// points of the grid before it (single-point test, 0.4 of this) is interpolated instead of
+    /// bracketed. 0 = every pixel and point brackets.
     float interpolate_flat_voxels = 0.25f;
     /// Rays cross empty space on a dense index of the frustum's leaves (a 3D DDA over 8-voxel
     /// cells, one array read per cell) when it has at most this many cells; a larger frustum
@@ -119,6 +123,7 @@ class TsdfRaycaster {
     std::vector<Grid> grids_;                  // coarse_to_fine's grids, coarsest first
     std::vector<std::uint8_t> flat_;           // 2-pixel grid points that are flat
     std::vector<std::uint8_t> up_flat_;        // flat points of the grid before it
+    std::vector<std::uint8_t> exact_;          // 2-pixel grid points not interpolated
 };
 
 /// Convenience: one raycast without keeping the raycaster.

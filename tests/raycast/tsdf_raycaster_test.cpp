@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <tuple>
 #include <vector>
 
@@ -354,6 +355,40 @@ TEST(TsdfRaycaster, FlatInterpolationStaysWithinItsToleranceOfTheBrackets) {
         EXPECT_GT(ridge_b, 0.0);  // the ridge was found
         EXPECT_LE(ridge_a, ridge_b + 0.05 * kVoxel);
     }
+}
+
+TEST(TsdfRaycaster, FlatInterpolationAveragesTheFusedNoise) {
+    // A wall and a sphere fused from three depth frames with 1 cm of noise: the fused surface's
+    // noise puts many points of the 2-pixel grid off their neighbours' interpolation by more than
+    // the flat tolerance, but not their mean second difference over twice the spacing.
+    // Interpolating there averages the noise: two thirds of the pixels interpolate (a single
+    // point's test lets 0.37 of them), and they are closer to the truth than their own brackets.
+    AnalyticScene scene = SphereOnWall();
+    const auto K = testing::SmallCamera(640, 480);
+    TsdfVolume volume(Options());
+    std::mt19937 rng(7);
+    std::normal_distribution<float> noise(0.f, 0.01f);
+    for (int i = 0; i < 3; ++i) {
+        const Eigen::Vector3d eye(-0.3 + 0.1 * i, 0.05 * std::sin(i), -0.2 + 0.03 * i);
+        DepthFrame f = Frame(scene, K, LookAt(eye, Eigen::Vector3d(0, 0, 1.5)));
+        for (float& d : f.depth) {
+            if (d > 0.f) d += noise(rng);
+        }
+        volume.Integrate(f, nullptr);
+    }
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    RaycastOptions bracket_all;
+    bracket_all.interpolate_flat_voxels = 0.f;
+    const RaycastImage a = Raycast(volume, K, pose), b = Raycast(volume, K, pose, bracket_all);
+    const double pixels = static_cast<double>(K.width) * K.height;
+    EXPECT_GT(a.interpolated, 0.5 * pixels);
+    const DepthImage truth = scene.Render(K, pose);
+    const Errors ea = Compare(a.depth, truth, /*skip_silhouettes=*/true),
+                 eb = Compare(b.depth, truth, /*skip_silhouettes=*/true);
+    EXPECT_LT(ea.median, eb.median);
+    EXPECT_LE(ea.p99, eb.p99);
+    EXPECT_LE(ea.only_truth, eb.only_truth + 0.001 * pixels);
+    EXPECT_LE(ea.only_cast, eb.only_cast + 0.001 * pixels);
 }
 
 TEST(TsdfRaycaster, DenseLeafIndexAgreesWithTreeProbes) {
