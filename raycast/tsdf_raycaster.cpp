@@ -41,6 +41,12 @@ inline int FloorInt(float x) {
     return i - (x < static_cast<float>(i));
 }
 
+/// Bilinear weights of a grid cell's corners (top left, top right, bottom left, bottom right) at
+/// position (au, av) in the cell.
+inline std::array<float, 4> CellWeights(float au, float av) {
+    return {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
+}
+
 inline int LeafOffset(int x, int y, int z) { return ((x & 7) << 6) | ((y & 7) << 3) | (z & 7); }
 
 /// The camera in the volume frame, lengths in voxels.
@@ -812,6 +818,24 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     const auto refine = [](float za, float fa, float zb, float fb) -> float {
         return za + (zb - za) * fa / (fa - fb);
     };
+    // Brackets the crossing predicted at z_pred on the ray C + z D (h: half a voxel along it)
+    // within half a voxel; if both samples fall on one side, once more around their secant's root
+    // (at most two voxels away). A bracket means the ray sees that surface: its crossing, else 0.
+    const auto bracket = [&](Task& t, const Eigen::Vector3f& D, float h, float z_pred) -> float {
+        float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
+        for (int attempt = 0; attempt < 2; ++attempt) {
+            if (!t.march.Trilinear(cam.C + za * D, &fa) || !t.march.Trilinear(cam.C + zb * D, &fb))
+                break;
+            t.steps += 2;
+            if (fa > 0.f && fb <= 0.f) return refine(za, fa, zb, fb);
+            if (fa == fb) break;
+            const float z0 = refine(za, fa, zb, fb);
+            if (!(std::abs(z0 - z_pred) <= 4.f * h)) break;
+            za = z0 - h;
+            zb = z0 + h;
+        }
+        return 0.f;
+    };
     // z-depth of pixel (u, v)'s first + to - crossing in [z_lo, z_hi], 0 if none.
     const auto cast = [&](Task& t, int u, int v, float z_lo, float z_hi) -> float {
         const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
@@ -874,34 +898,17 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 continue;
             }
             if (have_prev && prev_v > 0.f && val <= 0.f) {
-                // Nearest samples change sign between prev_z and z. Find the
-                // crossing of the trilinear field from a voxel before to a voxel
-                // after, in half-voxel steps, then take the secant.
+                // Nearest samples change sign between prev_z and z. Bracket the trilinear
+                // field half a voxel around their crossing (and around the secant root, as a
+                // resolve does), else scan from a voxel before to a voxel after in half-voxel
+                // steps, then take the secant.
                 const float h = 0.5f * z_per_voxel;
+                hit_z = bracket(t, D, h, prev_z + (z - prev_z) * prev_v / (prev_v - val));
+                if (hit_z > 0.f) break;
                 float za = 0, fa = 0, zb = 0, fb = 0;
                 bool found = false;
-                {  // First try half a voxel around the nearest samples' crossing, then
-                    // around the secant root of those two samples if they are on one side
-                    // and it lies within two voxels (as a resolve's bracket does).
-                    const float z_est = prev_z + (z - prev_z) * prev_v / (prev_v - val);
-                    za = z_est - h;
-                    zb = z_est + h;
-                    for (int attempt = 0; attempt < 2 && !found; ++attempt) {
-                        if (!t.march.Trilinear(at(za), &fa) || !t.march.Trilinear(at(zb), &fb))
-                            break;
-                        found = fa > 0.f && fb <= 0.f;
-                        if (found || fa == fb) break;
-                        const float z0 = refine(za, fa, zb, fb);
-                        if (!(std::abs(z0 - z_est) <= 4.f * h)) break;
-                        za = z0 - h;
-                        zb = z0 + h;
-                    }
-                }
-                bool have_a = false;
-                if (!found) {  // ... else scan from a voxel before to one after
-                    za = prev_z - 2 * h;
-                    have_a = t.march.Trilinear(at(za), &fa);
-                }
+                za = prev_z - 2 * h;
+                bool have_a = t.march.Trilinear(at(za), &fa);
                 for (int k = 1; !found; ++k) {
                     const float zt = prev_z + (k - 2) * h;
                     if (zt > z + 2 * h + 1e-6f * z_per_voxel) break;
@@ -968,24 +975,6 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         *z_hi = std::min(tile_far_[t], far_m);
         return *z_lo <= *z_hi;
     };
-    // Brackets the crossing predicted at z_pred on the ray C + z D (h: half a voxel along it)
-    // within half a voxel; if both samples fall on one side, once more around their secant's root
-    // (at most two voxels away). A bracket means the ray sees that surface: its crossing, else 0.
-    const auto bracket = [&](Task& t, const Eigen::Vector3f& D, float h, float z_pred) -> float {
-        float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
-        for (int attempt = 0; attempt < 2; ++attempt) {
-            if (!t.march.Trilinear(cam.C + za * D, &fa) || !t.march.Trilinear(cam.C + zb * D, &fb))
-                break;
-            t.steps += 2;
-            if (fa > 0.f && fb <= 0.f) return refine(za, fa, zb, fb);
-            if (fa == fb) break;
-            const float z0 = refine(za, fa, zb, fb);
-            if (!(std::abs(z0 - z_pred) <= 4.f * h)) break;
-            za = z0 - h;
-            zb = z0 + h;
-        }
-        return 0.f;
-    };
     // The hit of pixel (u, v) predicted from the corners c (z-depth, m; 0 = miss) of the grid cell
     // around it, (au, av) its position in the cell, searched in [z_lo, z_hi]: 0 if all 4 corners
     // miss; else the nearest surface the corners saw, bracketed around its predicted depth; else
@@ -1004,7 +993,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         // The nearest surface the corners saw: the hits within a few voxels of the nearest. 1/z
         // is bilinear in the pixel over a plane, so interpolating their 1/z predicts this
         // pixel's hit on it. The other hits are a farther surface.
-        const float w[4] = {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av};
+        const std::array<float, 4> w = CellWeights(au, av);
         float inv[2] = {0, 0}, wsum[2] = {0, 0}, inv_any[2] = {0, 0}, near_hi = 0;
         int count[2] = {0, 0};
         for (int i = 0; i < 4; ++i) {
@@ -1178,8 +1167,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                             if (!tile_range(u, v, &z_lo, &z_hi)) continue;
                             cell(up, i, j, c, ci, &au, &av, idx);
                             if (up_flat) {
-                                const float w[4] = {(1 - au) * (1 - av), au * (1 - av),
-                                                    (1 - au) * av, au * av};
+                                const std::array<float, 4> w = CellWeights(au, av);
                                 bool ok = true;
                                 float inv = 0.f;
                                 for (int k = 0; k < 4; ++k) {
