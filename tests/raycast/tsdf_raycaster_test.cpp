@@ -43,6 +43,12 @@ AnalyticScene SphereOnWall() {
     return s;
 }
 
+/// Pose i of the fan of poses the scenes are fused from, in front of them.
+Pose FanPose(int i) {
+    const Eigen::Vector3d eye(-0.3 + 0.1 * i, 0.05 * std::sin(i), -0.2 + 0.03 * i);
+    return LookAt(eye, Eigen::Vector3d(0, 0, 1.5));
+}
+
 /// Fuses the scene from a fan of poses in front of it.
 TsdfVolume Fuse(const AnalyticScene& scene,
                 const PinholeIntrinsics& K,
@@ -50,8 +56,7 @@ TsdfVolume Fuse(const AnalyticScene& scene,
                 const Eigen::Vector3d& offset = Eigen::Vector3d::Zero()) {
     TsdfVolume v(Options(color));
     for (int i = 0; i < 7; ++i) {
-        const Eigen::Vector3d eye(-0.3 + 0.1 * i, 0.05 * std::sin(i), -0.2 + 0.03 * i);
-        DepthFrame f = Frame(scene, K, LookAt(eye, Eigen::Vector3d(0, 0, 1.5)));
+        DepthFrame f = Frame(scene, K, FanPose(i));
         f.world_from_cam.translation() += offset;
         ColorFrame c;
         if (color) {
@@ -369,8 +374,7 @@ TEST(TsdfRaycaster, FlatInterpolationAveragesTheFusedNoise) {
     std::mt19937 rng(7);
     std::normal_distribution<float> noise(0.f, 0.01f);
     for (int i = 0; i < 3; ++i) {
-        const Eigen::Vector3d eye(-0.3 + 0.1 * i, 0.05 * std::sin(i), -0.2 + 0.03 * i);
-        DepthFrame f = Frame(scene, K, LookAt(eye, Eigen::Vector3d(0, 0, 1.5)));
+        DepthFrame f = Frame(scene, K, FanPose(i));
         for (float& d : f.depth) {
             if (d > 0.f) d += noise(rng);
         }
