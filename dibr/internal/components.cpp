@@ -1,6 +1,5 @@
 #include "dibr/internal/components.h"
 
-
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -26,7 +25,6 @@ int RowRuns(const std::uint8_t* m, int W, bool zero_is_var, Emit&& emit) {
 // Images of at least this many pixels have their rows scanned and labelled in parallel (the
 // result does not depend on it).
 constexpr std::int64_t kParallelPixels = 1 << 16;
-
 
 // Root of run r, halving the path on the way.
 inline int Find(std::vector<int>& parent, int r) {
