@@ -28,16 +28,18 @@
 #define VANTAGE_IVDEP
 #endif
 
-// The iteration and gap kernels are compiled twice, for x86-64-v3 (AVX2: 8 floats a vector)
-// and for the baseline x86-64 (SSE2: 4), and the dynamic loader picks the clone the CPU runs
-// (GCC function multiversioning), so one binary runs everywhere. The build keeps ISO floating
-// point (no FMA contraction, no reassociation), the kernels are elementwise and their sums run
-// over a fixed number of lanes, so both clones give bit-identical results. Defining
+// The iteration and gap kernels are compiled three times, for x86-64-v4 (AVX-512: 32 vector
+// registers and mask registers for the selects), x86-64-v3 (AVX2: 8 floats a vector) and the
+// baseline x86-64 (SSE2: 4), and the dynamic loader picks the clone the CPU runs (GCC function
+// multiversioning), so one binary runs everywhere. The build keeps ISO floating point (no FMA
+// contraction, no reassociation), the kernels are elementwise and their sums run over a fixed
+// number of lanes, so all clones give bit-identical results. Defining
 // VANTAGE_NO_SIMD_CLONES builds the baseline only, as ThreadSanitizer builds do: GCC 12's TSan
 // instruments the clones' resolver, which the loader runs before TSan is set up (a segfault).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
     !defined(VANTAGE_NO_SIMD_CLONES) && !defined(__SANITIZE_THREAD__)
-#define VANTAGE_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define VANTAGE_SIMD_CLONES \
+    __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #else
 #define VANTAGE_SIMD_CLONES
 #endif
