@@ -1121,7 +1121,6 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     static const Grid kNoGrid;
     const Grid& mid = c2f ? grids_.back() : kNoGrid;  // the 2-pixel grid
     const int nmu = mid.nu;
-    flat_.assign(mid.z.size(), 0);
     const float up_flat_tol = flat_tol * kUpFlatScale;
     tbb::enumerable_thread_specific<std::size_t> interpolated(0);
     if (c2f) {
@@ -1189,8 +1188,12 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 });
             invert(g);
         }
-        // Flat points of the 2-pixel grid, for the last level.
-        if (flat_tol > 0.f) mark_flat(mid, flat_tol, &flat_, &exact_);
+        // Flat points of the 2-pixel grid, for the last level (none without a tolerance).
+        if (flat_tol > 0.f) {
+            mark_flat(mid, flat_tol, &flat_, &exact_);
+        } else {
+            flat_.assign(mid.z.size(), 0);
+        }
     }
     // Every pixel: the grids' own, a flat interpolation, or its own bracket or march. Per row,
     // the flat interpolations come first, in loops without branches over the 2-pixel grid's
