@@ -201,13 +201,13 @@ nlohmann::json SolverJson(const TvInpaintResult& r) {
 
 std::vector<MethodRun> RunMethods(const Case& c, int runs, bool with_tgv) {
     std::vector<MethodRun> out;
-    const EdgeWeightOptions wo;
-    const cv::Mat1f g = ComputeEdgeWeights(c.color, wo);
+    const EdgeWeightOptions wo = DefaultRestoreWeights();
+    const cv::Mat1f g = ComputeEdgeWeights(c.color, wo);  // one per pixel (TGV)
     for (RestoreMethod method : {RestoreMethod::kHuber, RestoreMethod::kTv}) {
         TvInpainter tv(DefaultTvOptions(method));
         TvInpaintResult last;
         MethodRun m = Time(ToString(method), runs, c, [&] {
-            last = tv.RestoreDepth(c.input, ComputeEdgeWeights(c.color, wo));
+            last = tv.RestoreDepth(c.input, ComputeTvWeights(c.color, wo));
             return cv::Mat1f(last.image);
         });
         m.params = "alpha " + std::to_string(tv.options().huber_alpha) + ", weights incl.";
@@ -221,11 +221,25 @@ std::vector<MethodRun> RunMethods(const Case& c, int runs, bool with_tgv) {
         TvInpainter tv(o);
         TvInpaintResult last;
         MethodRun m = Time("huber_to_gap", runs, c, [&] {
-            last = tv.RestoreDepth(c.input, ComputeEdgeWeights(c.color, wo));
+            last = tv.RestoreDepth(c.input, ComputeTvWeights(c.color, wo));
             return cv::Mat1f(last.image);
         });
         m.params = "alpha " + std::to_string(o.huber_alpha) + ", cap " +
                    std::to_string(o.max_iterations) + ", weights incl.";
+        m.extra = SolverJson(last);
+        out.push_back(m);
+    }
+    {
+        // The thesis's model as it was the default: one weight per pixel, alpha 0.02.
+        TvInpaintOptions o = DefaultTvOptions(RestoreMethod::kHuber);
+        o.huber_alpha = 0.02f;
+        TvInpainter tv(o);
+        TvInpaintResult last;
+        MethodRun m = Time("huber_pixel_weights", runs, c, [&] {
+            last = tv.RestoreDepth(c.input, ComputeEdgeWeights(c.color, wo));
+            return cv::Mat1f(last.image);
+        });
+        m.params = "alpha 0.02, one weight per pixel, weights incl.";
         m.extra = SolverJson(last);
         out.push_back(m);
     }
@@ -285,7 +299,7 @@ bool Wanted(const BenchRestoreArgs& a, const std::string& name) {
 // test) and the gap tolerance (up to 2000 iterations).
 nlohmann::json RestoreSweep(const Case& c, int runs) {
     nlohmann::json sweep = nlohmann::json::array();
-    const cv::Mat1f g = ComputeEdgeWeights(c.color);
+    const cv::Mat g = ComputeTvWeights(c.color, DefaultRestoreWeights());
     auto point = [&](const std::string& kind, double value, TvInpaintOptions o) {
         TvInpainter tv(o);
         std::vector<double> ms;
@@ -429,7 +443,6 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
     nlohmann::json speed = nlohmann::json::array();
     for (const Case& c : cases) {
         if (c.dataset != "builtin") continue;
-        const cv::Mat1f g = ComputeEdgeWeights(c.color);
         for (const auto& [threads, cap] :
              {std::pair{1, 0}, {2, 0}, {1, kToGapMaxIterations}, {2, kToGapMaxIterations}}) {
             tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
@@ -440,7 +453,7 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
             TvInpaintResult r;
             for (int k = 0; k < args.runs; ++k) {
                 const auto t0 = Clock::now();
-                const cv::Mat1f gk = ComputeEdgeWeights(c.color);
+                const cv::Mat gk = ComputeTvWeights(c.color, DefaultRestoreWeights());
                 const auto t1 = Clock::now();
                 r = tv.RestoreDepth(c.input, gk);
                 const auto t2 = Clock::now();
@@ -471,7 +484,7 @@ nlohmann::json RunBenchRestore(const BenchRestoreArgs& args) {
     context["seed"] = args.seed;
     context["hole_fraction"] = args.hole_fraction;
     context["huber"] = ToJson(DefaultTvOptions(RestoreMethod::kHuber));
-    context["weights"] = ToJson(EdgeWeightOptions());
+    context["weights"] = ToJson(DefaultRestoreWeights());
     nlohmann::json j = {{"context", context},
                         {"cases", jcases},
                         {"speed", speed},

@@ -43,11 +43,18 @@ RestoreMethod ParseRestoreMethod(const std::string& name) {
 
 TvInpaintOptions DefaultTvOptions(RestoreMethod method) {
     TvInpaintOptions o;
-    o.huber_alpha = method == RestoreMethod::kTv ? 0.f : 0.02f;
-    // Depth maps with 10% holes merge into a few large components whose box spans the scene's
-    // depth range: a smaller primal/dual ratio than the library's default reached a lower gap
-    // at the 400-iteration cap on every built-in bench case (and the tolerance in fewer).
-    o.auto_step_factor = 0.1f;
+    // 0.1 with weights per direction (DefaultRestoreWeights): Huber / best baseline RMSE
+    // 0.38-0.60 on the eight `vantage bench restore` cases, against 0.39-0.77 with 0.02. The
+    // primal / dual step ratio is the library's (auto_step_factor 0.3): with these weights and
+    // alpha it reached the 1e-3 gap in 160-380 iterations on the built-in cases, against
+    // 240-500 with the 0.1 this command used for one weight per pixel (dibr/README.md).
+    o.huber_alpha = method == RestoreMethod::kTv ? 0.f : 0.1f;
+    return o;
+}
+
+EdgeWeightOptions DefaultRestoreWeights() {
+    EdgeWeightOptions o;
+    o.per_direction = true;
     return o;
 }
 
@@ -96,7 +103,8 @@ nlohmann::json ToJson(const EdgeWeightOptions& o) {
             {"beta", o.beta},
             {"gamma", o.gamma},
             {"min_weight", o.min_weight},
-            {"blur_sigma_px", o.blur_sigma_px}};
+            {"blur_sigma_px", o.blur_sigma_px},
+            {"per_direction", o.per_direction}};
 }
 
 std::vector<int> ParseFrameSpec(const std::string& spec) {
@@ -179,21 +187,23 @@ nlohmann::json RunRestore(const RestoreArgs& args) {
         const std::size_t i = static_cast<std::size_t>(frames[n]);
         DepthImage depth = seq.ReadDepth(i);
         if (!crop.IsIdentity()) depth = crop.Apply(depth);
-        cv::Mat1f g;
+        cv::Mat g;  // the TV solver's weights (per direction by default); TGV takes one per pixel
         double wms = 0;
         const bool has_color = weighted && color_of[i] < seq.color.size();
         if (has_color) {
             ColorImage color = seq.ReadColor(color_of[i]);
             if (!crop.IsIdentity()) color = crop.Apply(color);
             const auto t0 = std::chrono::steady_clock::now();
-            g = ComputeEdgeWeights(color, args.weights);
+            g = args.method == RestoreMethod::kTgv
+                    ? cv::Mat(ComputeEdgeWeights(color, args.weights))
+                    : ComputeTvWeights(color, args.weights);
             wms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                       .count();
         }
         nlohmann::json f = {{"index", i}, {"t", seq.depth[i].t}, {"weighted", has_color}};
         cv::Mat restored;
         if (args.method == RestoreMethod::kTgv) {
-            const TgvInpaintResult r = tgv.RestoreDepth(depth, g);
+            const TgvInpaintResult r = tgv.RestoreDepth(depth, cv::Mat1f(g));
             restored = r.image;
             f.update({{"holes", r.hole_pixels},
                       {"components", r.components},
@@ -263,6 +273,7 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
     auto weight_kind = std::make_shared<std::string>("rational");
     auto alpha = std::make_shared<float>(-1.f);
     auto no_color = std::make_shared<bool>(false);
+    auto pixel_weights = std::make_shared<bool>(false);
     auto* cmd = app.add_subcommand("restore",
                                    "Fill the holes of depth maps by colour-weighted "
                                    "TV, Huber-TV or TGV inpainting");
@@ -273,7 +284,7 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
     cmd->add_option("--method", *method, "tv|huber|tgv")->capture_default_str();
     cmd->add_option("--frames", *frames, "Depth frames: N (first N), a:b[:step] or a,b,c");
     cmd->add_option("--size", *size, "Restore at WxH (centre crop to its aspect, then resample)");
-    cmd->add_option("--huber-alpha", *alpha, "Huber transition, m / px (huber default 0.02)");
+    cmd->add_option("--huber-alpha", *alpha, "Huber transition, m / px (huber default 0.1)");
     cmd->add_option("--lambda", args->tv.lambda, "Data weight on the ring E (0 = hard constraint)")
         ->capture_default_str();
     cmd->add_option("--max-iterations", args->tv.max_iterations, "Per component")
@@ -314,9 +325,11 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
     cmd->add_option("--weight-gamma", args->weights.gamma, "Exponential weights: gamma")
         ->capture_default_str();
     cmd->add_flag("--no-color", *no_color, "Unweighted (g = 1)");
+    cmd->add_flag("--pixel-weights", *pixel_weights,
+                  "One colour weight per pixel (the thesis's) instead of one per direction");
     cmd->add_flag("--overwrite", args->overwrite, "Replace existing outputs");
     cmd->add_flag("--quiet", args->quiet, "No progress output");
-    set.Add(cmd, [args, format, method, frames, size, weight_kind, alpha, no_color] {
+    set.Add(cmd, [args, format, method, frames, size, weight_kind, alpha, no_color, pixel_weights] {
         ApplyReaderFormat(*format, &args->reader);
         args->method = ParseRestoreMethod(*method);
         const TvInpaintOptions defaults = DefaultTvOptions(args->method);
@@ -324,6 +337,7 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
         args->tgv.warm_start = args->tv;
         args->weights.kind = ParseEdgeWeightKind(*weight_kind);
         args->use_color = !*no_color;
+        args->weights.per_direction = !*pixel_weights;
         if (!frames->empty()) args->frames = ParseFrameSpec(*frames);
         if (!size->empty()) std::tie(args->width, args->height) = ParseImageSize(*size, "--size");
         const auto j = RunRestore(*args);

@@ -23,8 +23,12 @@ std::string ToString(RestoreMethod method);
 /// @throws vantage::InvalidArgument on an unknown name.
 RestoreMethod ParseRestoreMethod(const std::string& name);
 
-/// Solver options of a method: huber sets huber_alpha (default 0.02 m / px), tv sets it to 0.
+/// Solver options of a method: huber sets huber_alpha (default 0.1 m / px), tv sets it to 0.
 TvInpaintOptions DefaultTvOptions(RestoreMethod method);
+
+/// Colour weights of the restoration: the rational law with a weight per direction
+/// (EdgeWeightOptions::per_direction; see dibr/README.md "Weights per direction").
+EdgeWeightOptions DefaultRestoreWeights();
 
 struct RestoreArgs {
     std::string dataset;
@@ -33,7 +37,7 @@ struct RestoreArgs {
     RestoreMethod method = RestoreMethod::kHuber;
     TvInpaintOptions tv = DefaultTvOptions(RestoreMethod::kHuber);
     TgvInpaintOptions tgv;
-    EdgeWeightOptions weights;
+    EdgeWeightOptions weights = DefaultRestoreWeights();
     bool use_color = true;         // colour weights where depth and colour are registered
     std::vector<int> frames;       // depth frame indices; empty = all
     int width = 0, height = 0;     // --size (0 = native)

@@ -28,9 +28,18 @@ void EdgeWeightOptions::Validate() const {
                       "EdgeWeightOptions::blur_sigma_px = " << blur_sigma_px);
 }
 
-cv::Mat1f ComputeEdgeWeights(const ColorImage& color, const EdgeWeightOptions& options) {
+namespace {
+
+// Calls write(out_row, row, below, width) per row, in parallel, with the colour image as float
+// (pre-smoothed when asked) and weight(grad2), the options' law floored at min_weight.
+template <typename Out, typename F>
+void FillWeights(const ColorImage& color,
+                 const EdgeWeightOptions& options,
+                 const char* who,
+                 cv::Mat_<Out>* g,
+                 F&& write) {
     options.Validate();
-    VANTAGE_CHECK_ARG(!color.empty(), "ComputeEdgeWeights: empty colour image");
+    VANTAGE_CHECK_ARG(!color.empty(), who << ": empty colour image");
     cv::Mat3f c;
     color.convertTo(c, CV_32F);
     if (options.blur_sigma_px > 0.f) {
@@ -38,22 +47,17 @@ cv::Mat1f ComputeEdgeWeights(const ColorImage& color, const EdgeWeightOptions& o
                          cv::BORDER_REPLICATE);
     }
     const int W = c.cols, H = c.rows;
-    cv::Mat1f g(c.size());
+    g->create(c.size());
     const float inv_s2 = 1.f / (options.s * options.s);
     const float half_gamma = 0.5f * options.gamma;
     // The weight law is chosen outside the pixel loop (STYLE 3).
     auto fill = [&](auto weight_of_grad2) {
+        const auto weight = [&](float grad2) {
+            return std::max(weight_of_grad2(grad2), options.min_weight);
+        };
         tbb::parallel_for(tbb::blocked_range<int>(0, H), [&](const tbb::blocked_range<int>& rows) {
             for (int y = rows.begin(); y != rows.end(); ++y) {
-                const cv::Vec3f* row = c[y];
-                const cv::Vec3f* below = c[std::min(y + 1, H - 1)];
-                float* out = g[y];
-                for (int x = 0; x < W; ++x) {
-                    const cv::Vec3f dx = row[std::min(x + 1, W - 1)] - row[x];
-                    const cv::Vec3f dy = below[x] - row[x];
-                    const float grad2 = (dx.dot(dx) + dy.dot(dy)) / 3.f;  // RMS over channels
-                    out[x] = std::max(weight_of_grad2(grad2), options.min_weight);
-                }
+                write((*g)[y], c[y], c[std::min(y + 1, H - 1)], W, weight);
             }
         });
     };
@@ -62,7 +66,41 @@ cv::Mat1f ComputeEdgeWeights(const ColorImage& color, const EdgeWeightOptions& o
     } else {
         fill([&](float grad2) { return std::exp(-options.beta * std::pow(grad2, half_gamma)); });
     }
+}
+
+}  // namespace
+
+cv::Mat1f ComputeEdgeWeights(const ColorImage& color, const EdgeWeightOptions& options) {
+    cv::Mat1f g;
+    FillWeights(color, options, "ComputeEdgeWeights", &g,
+                [](float* out, const cv::Vec3f* row, const cv::Vec3f* below, int W, auto&& weight) {
+                    for (int x = 0; x < W; ++x) {
+                        const cv::Vec3f dx = row[std::min(x + 1, W - 1)] - row[x];
+                        const cv::Vec3f dy = below[x] - row[x];
+                        // RMS over channels
+                        out[x] = weight((dx.dot(dx) + dy.dot(dy)) / 3.f);
+                    }
+                });
     return g;
+}
+
+cv::Mat2f ComputeDirectionalEdgeWeights(const ColorImage& color, const EdgeWeightOptions& options) {
+    cv::Mat2f g;
+    FillWeights(
+        color, options, "ComputeDirectionalEdgeWeights", &g,
+        [](cv::Vec2f* out, const cv::Vec3f* row, const cv::Vec3f* below, int W, auto&& weight) {
+            for (int x = 0; x < W; ++x) {
+                const cv::Vec3f dx = row[std::min(x + 1, W - 1)] - row[x];
+                const cv::Vec3f dy = below[x] - row[x];
+                out[x] = cv::Vec2f(weight(dx.dot(dx) / 3.f), weight(dy.dot(dy) / 3.f));
+            }
+        });
+    return g;
+}
+
+cv::Mat ComputeTvWeights(const ColorImage& color, const EdgeWeightOptions& options) {
+    if (options.per_direction) return ComputeDirectionalEdgeWeights(color, options);
+    return ComputeEdgeWeights(color, options);
 }
 
 }  // namespace vantage

@@ -35,6 +35,9 @@ struct EdgeWeightOptions {
                                // noise; the floor keeps a minimum length cost, so such pixels
                                // follow the geometry (the shorter cut) instead
     float blur_sigma_px = 0;  // Gaussian pre-smoothing of the colour image, px, >= 0 (0 = none)
+    bool per_direction = false;  // ComputeTvWeights: (g_x, g_y) per pixel, each from its own
+                                 // colour difference (ComputeDirectionalEdgeWeights), instead
+                                 // of one g per pixel (ComputeEdgeWeights, the thesis's)
 
     /// @throws vantage::InvalidArgument naming the field.
     void Validate() const;
@@ -44,5 +47,22 @@ struct EdgeWeightOptions {
 /// the result does not depend on the thread count.
 /// @throws vantage::InvalidArgument if color is empty or options are invalid.
 cv::Mat1f ComputeEdgeWeights(const ColorImage& color, const EdgeWeightOptions& options = {});
+
+/// Per-direction weights (g_x, g_y), CV_32FC2, same size as color: g_x at a pixel from the
+/// colour difference to its right neighbour only, g_y from the one to the pixel below only
+/// (the same law and floor as ComputeEdgeWeights; 1 where the difference leaves the image).
+/// A depth jump between two pixels then costs what the colour difference of those two pixels
+/// says: beside a horizontal colour edge a vertical depth jump is not made cheap, as it is
+/// with one weight per pixel, whose g is low wherever any of its two differences is large.
+/// The TV solver takes them as CV_32FC2 weights (TvInpainter::Inpaint). Parallel over rows;
+/// the result does not depend on the thread count.
+/// @throws vantage::InvalidArgument if color is empty or options are invalid.
+cv::Mat2f ComputeDirectionalEdgeWeights(const ColorImage& color,
+                                        const EdgeWeightOptions& options = {});
+
+/// The TV solver's weights as the options ask: ComputeDirectionalEdgeWeights (CV_32FC2) when
+/// options.per_direction, else ComputeEdgeWeights (CV_32FC1).
+/// @throws vantage::InvalidArgument if color is empty or options are invalid.
+cv::Mat ComputeTvWeights(const ColorImage& color, const EdgeWeightOptions& options = {});
 
 }  // namespace vantage

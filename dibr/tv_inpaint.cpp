@@ -207,8 +207,9 @@ __attribute__((always_inline)) inline void ForLanes(int i0, int i1, F&& terms) {
 // C coupled channels: u~ = prox_G(u + tau div p), p~ = prox_F*(p + sigma grad(2 u~ - u)), then
 // (u, p) += rho ((u~, p~) - (u, p)). An iteration runs the dual half of one such step and the
 // primal half of the next (ubar = 2 u~ - u carries the extrapolation between them), so its
-// first iteration from p = 0 is exactly the plain algorithm's.
-template <int C>
+// first iteration from p = 0 is exactly the plain algorithm's. kDir: directional weights (the
+// dual's feasible set is the ellipse p_x^2 ix + p_y^2 iy <= g^2 at each node, band.h).
+template <int C, bool kDir>
 struct BandSolver {
     Band& b;
     const std::size_t n;
@@ -218,7 +219,8 @@ struct BandSolver {
 
     // p~ <- proj_{|p| <= g}((p + sigma grad ubar) * shrink), the weighted Huber prox of F*, on
     // dual spans [j0, j1); p <- p + rho (p~ - p) (kRelax) or p~. Inlined into the SIMD clones
-    // that call it.
+    // that call it. Directional: the projection onto the node's ellipse, a scaling of p as the
+    // ball's is (it is the unit ball of q = (p_x / g_x, p_y / g_y), whose step is one per node).
     template <bool kRelax>
     __attribute__((always_inline)) inline void DualBody(int j0, int j1) {
         float* __restrict px[C];
@@ -233,6 +235,8 @@ struct BandSolver {
         const float* __restrict sy = b.sy.data();
         const float* __restrict sh = b.shrink.data();
         const float* __restrict rad = b.radius.data();
+        const float* __restrict ix = kDir ? b.ix.data() : nullptr;
+        const float* __restrict iy = kDir ? b.iy.data() : nullptr;
         const float rho = rho_;
         for (int j = j0; j < j1; ++j) {
             const dibr_internal::DualSpan sp = b.dual[j];
@@ -245,7 +249,11 @@ struct BandSolver {
                 for (int c = 0; c < C; ++c) {
                     qx[c] = (px[c][i] + sx[i] * (ub[c][i + 1] - ub[c][i])) * sh[i];
                     qy[c] = (py[c][i] + sy[i] * (ub[c][i + down] - ub[c][i])) * sh[i];
-                    n2 += qx[c] * qx[c] + qy[c] * qy[c];
+                    if constexpr (kDir) {
+                        n2 += qx[c] * qx[c] * ix[i] + qy[c] * qy[c] * iy[i];
+                    } else {
+                        n2 += qx[c] * qx[c] + qy[c] * qy[c];
+                    }
                 }
                 const float g = rad[i];
                 const float s =
@@ -438,7 +446,10 @@ struct BandSolver {
     // Fenchel-Young terms of F at the nodes of dual spans [j0, j1): F(z) = g h_alpha(|z|),
     // F*(p) = alpha |p|^2 / (2 g) on |p| <= g. Branch-free float terms (each >= 0 up to
     // rounding) summed per span, spans summed in double: it vectorizes like the iteration.
-    // Inactive nodes inside a span have g = 0 and p = 0: their terms are 0.
+    // Inactive nodes inside a span have g = 0 and p = 0: their terms are 0. Directional (g the
+    // larger of g_x, g_y): F(z) = h_{g alpha}(|(g_x z_x, g_y z_y)|) = g h_alpha(|z~|) with
+    // z~ = (g_x z_x, g_y z_y) / g, F*(p) = alpha |p~|^2 / (2 g) on |p~| <= g with
+    // p~^2 = p_x^2 ix + p_y^2 iy: the same terms with z~ and p~.
     __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualGaps(
         int j0, int j1, float alpha, const float* PX, const float* PY) {
         const float* __restrict uu[C];
@@ -452,6 +463,8 @@ struct BandSolver {
         const float* __restrict sx = b.sx.data();
         const float* __restrict sy = b.sy.data();
         const float* __restrict rad = b.radius.data();
+        const float* __restrict ix = kDir ? b.ix.data() : nullptr;
+        const float* __restrict iy = kDir ? b.iy.data() : nullptr;
         const float inv_2a = alpha > 0.f ? 0.5f / alpha : 0.f;
         const float half_a = 0.5f * alpha;
         for (int j = j0; j < j1; ++j) {
@@ -465,14 +478,26 @@ struct BandSolver {
                 const float g = rad[i];
                 // sx, sy > 0 exactly where the difference exists at an active node with g > 0.
                 const bool ex = sx[i] > 0.f, ey = sy[i] > 0.f;
+                // Directional: (g_x / g)^2 = 1 / ix where the x difference exists (there
+                // g_x > 0, so ix > 0), and alike for y.
+                float wx2 = 1.f, wy2 = 1.f;
+                if constexpr (kDir) {
+                    wx2 = ex ? 1.f / ix[i] : 0.f;
+                    wy2 = ey ? 1.f / iy[i] : 0.f;
+                }
                 float z2 = 0.f, zp = 0.f, pp = 0.f;
                 for (int c = 0; c < C; ++c) {
                     const float dx = uu[c][i + 1] - uu[c][i], dy = uu[c][i + down] - uu[c][i];
                     const float zx = ex ? dx : 0.f;
                     const float zy = ey ? dy : 0.f;
-                    z2 += zx * zx + zy * zy;
                     zp += zx * px[c][i] + zy * py[c][i];
-                    pp += px[c][i] * px[c][i] + py[c][i] * py[c][i];
+                    if constexpr (kDir) {
+                        z2 += zx * zx * wx2 + zy * zy * wy2;
+                        pp += px[c][i] * px[c][i] * ix[i] + py[c][i] * py[c][i] * iy[i];
+                    } else {
+                        z2 += zx * zx + zy * zy;
+                        pp += px[c][i] * px[c][i] + py[c][i] * py[c][i];
+                    }
                 }
                 const float r = std::sqrt(z2);
                 const float m = std::min(r, alpha);
@@ -772,7 +797,8 @@ struct BandSolver {
 };
 
 // One-pixel hole (1 channel, hard constraint): E(t) = sum of g h_alpha(|z_k(t)|) over the three
-// nodes that touch the pixel is convex in t; bisection on a monotone selection of E'(t) in the
+// nodes that touch the pixel (directional: h_{g alpha}(|(g_x z_x, g_y z_y)|), g = max(g_x, g_y))
+// is convex in t; bisection on a monotone selection of E'(t) in the
 // box finds the minimiser to the float it is stored as (the bracket stops halving once both
 // of its ends round to one float). No iteration of the primal-dual solver needed.
 float SolveSinglePixel(
@@ -780,12 +806,19 @@ float SolveSinglePixel(
     const cv::Mat& f = *in.image;
     const int W = f.cols, H = f.rows;
     auto val = [&](int yy, int xx) { return static_cast<double>(f.ptr<float>(yy)[xx]); };
+    const bool has_w = in.weights && !in.weights->empty();
+    const bool dir = has_w && in.weights->channels() == 2;
+    struct Weight {
+        double gx, gy;
+    };
     auto wgt = [&](int yy, int xx) {
-        return in.weights && !in.weights->empty() ? static_cast<double>((*in.weights)(yy, xx))
-                                                  : 1.0;
+        if (!has_w) return Weight{1.0, 1.0};
+        const float* w = in.weights->ptr<float>(yy);
+        return dir ? Weight{w[2 * xx], w[2 * xx + 1]} : Weight{w[xx], w[xx]};
     };
     struct Term {
-        double g, ax, ay, bx, by;  // z(t) = (ax + bx t, ay + by t)
+        Weight g;
+        double ax, ay, bx, by;  // z(t) = (ax + bx t, ay + by t)
     };
     Term terms[3];
     int nt = 0;
@@ -800,15 +833,19 @@ float SolveSinglePixel(
         terms[nt++] = {wgt(y - 1, x), ex ? val(y - 1, x + 1) - val(y - 1, x) : 0.0, -val(y - 1, x),
                        0.0, 1.0};
     }
+    // Term k is h_beta(r) with r = |(g_x z_x, g_y z_y)| and beta = max(g_x, g_y) alpha, i.e.
+    // g h_alpha(|z|) when g_x = g_y = g.
     auto deriv = [&](double t) {
         double d = 0;
         for (int k = 0; k < nt; ++k) {
             const Term& q = terms[k];
             const double zx = q.ax + q.bx * t, zy = q.ay + q.by * t;
-            const double r = std::sqrt(zx * zx + zy * zy);
+            const double wx = q.g.gx * zx, wy = q.g.gy * zy;
+            const double r = std::sqrt(wx * wx + wy * wy);
             if (r <= 0) continue;  // 0 lies in the subdifferential of this term
-            const double psi = alpha > 0 ? std::min(r / alpha, 1.0) : 1.0;
-            d += q.g * psi * (zx * q.bx + zy * q.by) / r;
+            const double beta = std::max(q.g.gx, q.g.gy) * alpha;
+            const double psi = beta > 0 ? std::min(r / beta, 1.0) : 1.0;
+            d += psi * (wx * q.g.gx * q.bx + wy * q.g.gy * q.by) / r;
         }
         return d;
     };
@@ -823,8 +860,8 @@ float SolveSinglePixel(
     double e = 0;
     for (int k = 0; k < nt; ++k) {
         const Term& q = terms[k];
-        const double zx = q.ax + q.bx * t, zy = q.ay + q.by * t;
-        e += q.g * Huber(std::sqrt(zx * zx + zy * zy), alpha);
+        const double wx = q.g.gx * (q.ax + q.bx * t), wy = q.g.gy * (q.ay + q.by * t);
+        e += Huber(std::sqrt(wx * wx + wy * wy), std::max(q.g.gx, q.g.gy) * alpha);
     }
     *energy = e;
     return static_cast<float>(t);
@@ -834,14 +871,26 @@ template <int C>
 void StartBand(const TvInpaintOptions& o, Band* band, BatchRun* run) {
     dibr_internal::Finalize(o.step_scale, o.auto_step_factor, o.tau, o.sigma, o.huber_alpha,
                             o.lambda, band, o.parallel_min_pixels);
-    BandSolver<C>(*band, o.relaxation).Start(o, run);
+    if (band->directional) {
+        BandSolver<C, true>(*band, o.relaxation).Start(o, run);
+    } else {
+        BandSolver<C, false>(*band, o.relaxation).Start(o, run);
+    }
 }
 
-template <int C>
-void AdvanceBand(const TvInpaintOptions& o, int last, Band* band, BatchRun* run) {
-    BandSolver<C> solver(*band, o.relaxation);
+template <int C, bool kDir>
+void AdvanceBandAs(const TvInpaintOptions& o, int last, Band* band, BatchRun* run) {
+    BandSolver<C, kDir> solver(*band, o.relaxation);
     solver.Advance(o, last, run);
     solver.FinishPreparing(run);
+}
+template <int C>
+void AdvanceBand(const TvInpaintOptions& o, int last, Band* band, BatchRun* run) {
+    if (band->directional) {
+        AdvanceBandAs<C, true>(o, last, band, run);
+    } else {
+        AdvanceBandAs<C, false>(o, last, band, run);
+    }
 }
 
 }  // namespace
@@ -857,7 +906,7 @@ struct TvInpainter::Scratch {
     std::unique_ptr<TvInpainter> coarse;
     cv::Mat coarse_image, initial;
     cv::Mat1b coarse_known;
-    cv::Mat1f coarse_weights;
+    cv::Mat coarse_weights;
 };
 
 TvInpainter::TvInpainter(const TvInpaintOptions& options)
@@ -904,7 +953,7 @@ RowScan ScanRows(int rows, F&& count) {
 
 void ValidateInputs(const cv::Mat& image,
                     const cv::Mat1b& known,
-                    const cv::Mat1f& weights,
+                    const cv::Mat& weights,
                     std::int64_t* holes,
                     std::int64_t* knowns) {
     VANTAGE_CHECK_ARG(!image.empty(), "TvInpainter: empty image");
@@ -914,9 +963,13 @@ void ValidateInputs(const cv::Mat& image,
     VANTAGE_CHECK_ARG(known.size() == image.size(),
                       "TvInpainter: known mask is " << known.cols << "x" << known.rows << ", image "
                                                     << image.cols << "x" << image.rows);
+    VANTAGE_CHECK_ARG(weights.empty() || weights.type() == CV_32FC1 || weights.type() == CV_32FC2,
+                      "TvInpainter: weights type " << cv::typeToString(weights.type())
+                                                   << ", need CV_32FC1 (g) or CV_32FC2 (g_x, g_y)");
     VANTAGE_CHECK_ARG(weights.empty() || weights.size() == image.size(),
                       "TvInpainter: weights are " << weights.cols << "x" << weights.rows
                                                   << ", image " << image.cols << "x" << image.rows);
+    const int WC = weights.empty() ? 0 : weights.channels();
     const int C = image.channels();
     // Row y's unknown pixels; throws naming the first invalid value of the row, if any.
     const auto check_row = [&](int y, bool report) {
@@ -950,15 +1003,17 @@ void ValidateInputs(const cv::Mat& image,
             }
         }
         if (!weights.empty()) {
-            const float* w = weights[y];
+            const float* w = weights.ptr<float>(y);
             bool wok = true;
-            for (int x = 0; x < image.cols; ++x) wok &= (w[x] >= 0.f) & (w[x] <= FLT_MAX);
+            const int nw = image.cols * WC;
+            for (int i = 0; i < nw; ++i) wok &= (w[i] >= 0.f) & (w[i] <= FLT_MAX);
             if (!wok && report) {
-                for (int x = 0; x < image.cols; ++x) {
-                    VANTAGE_CHECK_ARG(
-                        w[x] >= 0.f && w[x] <= FLT_MAX,
-                        "TvInpainter: weight at (u=" << x << ", v=" << y << ") is " << w[x]
-                                                     << "; weights must be finite and >= 0");
+                for (int i = 0; i < nw; ++i) {
+                    VANTAGE_CHECK_ARG(w[i] >= 0.f && w[i] <= FLT_MAX,
+                                      "TvInpainter: weight at (u="
+                                          << i / WC << ", v=" << y << ")"
+                                          << (WC == 2 ? (i % 2 ? " (y)" : " (x)") : "") << " is "
+                                          << w[i] << "; weights must be finite and >= 0");
                 }
             }
             ok = ok && wok;
@@ -975,21 +1030,23 @@ void ValidateInputs(const cv::Mat& image,
 }
 
 // The 2x coarser problem of a pyramid solve: a coarse pixel is known when any pixel of its 2x2
-// block is, with their mean; its weight is the block's minimum (colour edges survive).
+// block is, with their mean; its weight is the block's minimum (colour edges survive), per
+// direction for directional weights.
 void Downsample(const cv::Mat& image,
                 const cv::Mat1b& known,
-                const cv::Mat1f& weights,
+                const cv::Mat& weights,
                 cv::Mat* coarse_image,
                 cv::Mat1b* coarse_known,
-                cv::Mat1f* coarse_weights) {
+                cv::Mat* coarse_weights) {
     const int W = image.cols, H = image.rows, C = image.channels();
+    const int WC = weights.empty() ? 0 : weights.channels();
     const int cw = (W + 1) / 2, ch = (H + 1) / 2;
     coarse_image->create(ch, cw, image.type());
     coarse_known->create(ch, cw);
     if (weights.empty()) {
         coarse_weights->release();
     } else {
-        coarse_weights->create(ch, cw);
+        coarse_weights->create(ch, cw, weights.type());
     }
     tbb::parallel_for(tbb::blocked_range<int>(0, ch, 8), [&](const tbb::blocked_range<int>& r) {
         for (int Y = r.begin(); Y != r.end(); ++Y) {
@@ -1000,13 +1057,14 @@ void Downsample(const cv::Mat& image,
                 const int x0 = 2 * X, x1 = std::min(2 * X + 1, W - 1);
                 float sum[dibr_internal::kMaxChannels] = {};
                 int cnt = 0;
-                float wmin = std::numeric_limits<float>::infinity();
+                float wmin[2] = {std::numeric_limits<float>::infinity(),
+                                 std::numeric_limits<float>::infinity()};
                 for (int y = y0; y <= y1; ++y) {
                     const float* in = image.ptr<float>(y);
                     const std::uint8_t* k = known[y];
-                    const float* w = weights.empty() ? nullptr : weights[y];
+                    const float* w = weights.empty() ? nullptr : weights.ptr<float>(y);
                     for (int x = x0; x <= x1; ++x) {
-                        if (w) wmin = std::min(wmin, w[x]);
+                        for (int c = 0; c < WC; ++c) wmin[c] = std::min(wmin[c], w[x * WC + c]);
                         if (!k[x]) continue;
                         ++cnt;
                         for (int c = 0; c < C; ++c) sum[c] += in[x * C + c];
@@ -1014,7 +1072,7 @@ void Downsample(const cv::Mat& image,
                 }
                 for (int c = 0; c < C; ++c) out[X * C + c] = cnt ? sum[c] / cnt : 0.f;
                 kout[X] = cnt ? 255 : 0;
-                if (!weights.empty()) (*coarse_weights)[Y][X] = wmin;
+                for (int c = 0; c < WC; ++c) coarse_weights->ptr<float>(Y)[X * WC + c] = wmin[c];
             }
         }
     });
@@ -1055,7 +1113,7 @@ void UpsampleUnknown(const cv::Mat& coarse, const cv::Mat1b& known, cv::Mat* fin
 
 TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
                                      const cv::Mat1b& known,
-                                     const cv::Mat1f& weights) {
+                                     const cv::Mat& weights) {
     const auto t0 = std::chrono::steady_clock::now();
     const TvInpaintOptions& o = options_;
     std::int64_t holes = 0, knowns = 0;
@@ -1291,7 +1349,7 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     return finish();
 }
 
-TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::Mat1f& weights) {
+TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::Mat& weights) {
     VANTAGE_CHECK_ARG(!depth_m.empty(), "TvInpainter::RestoreDepth: empty depth image");
     cv::Mat1b known(depth_m.size());
     // The mask row by row in parallel; the first row holding NaN or inf names its first one.

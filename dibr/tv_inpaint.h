@@ -11,6 +11,8 @@
 /// with Neumann boundaries and div = -grad^T backward differences, so <grad u, p> = -<u, div p>
 /// holds exactly. E is empty in the thesis's hard-constraint mode (lambda = 0); with lambda > 0
 /// it is the ring of known pixels within data_ring_px of a hole (the thesis's extended domain).
+/// With weights per direction (g_x, g_y; ComputeDirectionalEdgeWeights) the term at pixel x is
+/// h_{g alpha}(|(g_x d_x u, g_y d_y u)|) with g = max(g_x, g_y), the same model when g_x = g_y.
 ///
 /// Only the holes and the pixels their gradients touch are iterated: the holes are split into
 /// 8-connected components (independent problems), each indexed once as row spans of
@@ -156,17 +158,19 @@ class TvInpainter {
     /// @param known   CV_8UC1, same size; nonzero = known.
     /// @param weights CV_32FC1, same size, finite and >= 0 (g of the thesis's eq. 3.16, per
     ///                pixel: the weight of the forward-difference gradient at that pixel), or
-    ///                empty for g = 1.
+    ///                CV_32FC2 (g_x, g_y: the weights of the x and y differences at that pixel;
+    ///                the term is then h_{g alpha}(|(g_x d_x u, g_y d_y u)|) with g the larger,
+    ///                which is g h_alpha(|grad u|) when g_x = g_y = g), or empty for g = 1.
     /// @throws vantage::InvalidArgument on a type or size mismatch, a non-finite known value or
     ///         a non-finite or negative weight (the message names the first such pixel).
     TvInpaintResult Inpaint(const cv::Mat& image,
                             const cv::Mat1b& known,
-                            const cv::Mat1f& weights = cv::Mat1f());
+                            const cv::Mat& weights = cv::Mat());
 
     /// Restores a depth map: pixels with depth <= 0 are the holes (STYLE: 0 = invalid).
     /// result.image is CV_32FC1 in metres; an image without a known pixel is returned as is.
     /// @throws vantage::InvalidArgument if depth holds NaN or inf, or as Inpaint for weights.
-    TvInpaintResult RestoreDepth(const DepthImage& depth_m, const cv::Mat1f& weights = cv::Mat1f());
+    TvInpaintResult RestoreDepth(const DepthImage& depth_m, const cv::Mat& weights = cv::Mat());
 
     const TvInpaintOptions& options() const { return options_; }
 

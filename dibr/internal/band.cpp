@@ -273,8 +273,8 @@ struct PixelRow {
     const float* image;
     const int* labels;
     const int* labels_below;  // (any row when there is none below: masked by has_below)
-    const float* weights;     // null: g = 1
-    bool has_below, data_term;
+    const float* weights;     // null: g = 1; interleaved (g_x, g_y) when directional
+    bool has_below, data_term, directional;
     int label, width, edge_y;
 };
 
@@ -291,6 +291,10 @@ void SetValues(const PixelRow& r,
                float* fv,
                float* lambda,
                float* radius,
+               float* wx,
+               float* wy,
+               float* ix,
+               float* iy,
                std::uint8_t* var,
                std::uint8_t* edge) {
     const auto one = [&](int x, bool right_exists) {
@@ -307,8 +311,21 @@ void SetValues(const PixelRow& r,
         edge[i] = static_cast<std::uint8_t>((right_exists ? 1 : 0) | r.edge_y);
         const bool right = right_exists && r.labels[x + 1] == r.label;
         const bool below = r.has_below && r.labels_below[x] == r.label;
-        const float g = r.weights != nullptr ? r.weights[x] : 1.f;
-        radius[i] = v || right || below ? g : 0.f;
+        const bool active = v || right || below;
+        if (r.directional) {
+            // (weights are present: directional needs them)
+            const float gx = r.weights[2 * x], gy = r.weights[2 * x + 1];
+            const float g = std::max(gx, gy);
+            radius[i] = active ? g : 0.f;
+            wx[i] = active ? gx : 0.f;
+            wy[i] = active ? gy : 0.f;
+            const float rx = gx > 0.f ? g / gx : 0.f, ry = gy > 0.f ? g / gy : 0.f;
+            ix[i] = active ? rx * rx : 0.f;
+            iy[i] = active ? ry * ry : 0.f;
+        } else {
+            const float g = r.weights != nullptr ? r.weights[x] : 1.f;
+            radius[i] = active ? g : 0.f;
+        }
     };
     const int inner = std::min(x1, r.width - 1);
     for (int x = x0; x < inner; ++x) one(x, true);
@@ -411,6 +428,10 @@ void Band::Clear() {
     tmp.clear();
     f.clear();
     radius.clear();
+    wx.clear();
+    wy.clear();
+    ix.clear();
+    iy.clear();
     sx.clear();
     sy.clear();
     shrink.clear();
@@ -437,10 +458,12 @@ bool AppendComponent(const BandInputs& in,
     const cv::Mat1i& labels = in.components->labels;
     const cv::Mat1b& known = *in.known;
     const bool has_w = in.weights && !in.weights->empty();
+    const bool directional = has_w && in.weights->channels() == 2;
     const int W = image.cols, H = image.rows, C = in.channels;
     const int vy0 = bbox.y, vy1 = bbox.y + bbox.height - 1;
     band->channels = C;
     band->preconditioned = in.preconditioned;
+    band->directional = directional;
 
     // Box of the known values among the 8 neighbours of the variables (and of the known
     // variables themselves, with a data term); a constant box needs no band at all. The runs
@@ -554,6 +577,9 @@ bool AppendComponent(const BandInputs& in,
          {&band->radius, &band->sx, &band->sy, &band->shrink, &band->tau, &band->lambda}) {
         Grow(v, n, 0.f);
     }
+    if (directional) {
+        for (auto* v : {&band->wx, &band->wy, &band->ix, &band->iy}) Grow(v, n, 0.f);
+    }
     Grow(&band->var, n, std::uint8_t{0});
     Grow(&band->edge, n, std::uint8_t{0});
 
@@ -569,30 +595,30 @@ bool AppendComponent(const BandInputs& in,
         float* const fv = band->f.data();
         float* const lambda = band->lambda.data();
         float* const radius = band->radius.data();
+        float* const wx = directional ? band->wx.data() : nullptr;
+        float* const wy = directional ? band->wy.data() : nullptr;
+        float* const ix = directional ? band->ix.data() : nullptr;
+        float* const iy = directional ? band->iy.data() : nullptr;
         std::uint8_t* const var = band->var.data();
         std::uint8_t* const edge = band->edge.data();
         const std::uint8_t* const kn = known[y];
         const float* const img = image.ptr<float>(y);
         const int* const lab = labels[y];
         const int* const lab_below = y + 1 < H ? labels[y + 1] : nullptr;
-        const float* const wr = has_w ? (*in.weights)[y] : nullptr;
+        const float* const wr = has_w ? in.weights->ptr<float>(y) : nullptr;
         const int edge_y = y + 1 < H ? 2 : 0;
-        PixelRow row{kn,
-                     img,
-                     lab,
-                     lab_below != nullptr ? lab_below : lab,
-                     wr,
-                     lab_below != nullptr,
-                     in.data_term,
-                     label,
-                     W,
+        PixelRow row{kn,           img,
+                     lab,          lab_below != nullptr ? lab_below : lab,
+                     wr,           lab_below != nullptr,
+                     in.data_term, directional,
+                     label,        W,
                      edge_y};
         for (int p = r.piece_begin; p < r.piece_end; ++p) {
             const RowPiece& pc = band->pieces[p];
             const int x0 = std::max(pc.x0, 0), x1 = std::min(pc.x1, W);
             WithChannels(C, [&](auto c) {
-                SetValues<decltype(c)::value>(row, pc.base, x0, x1, tmp, fv, lambda, radius, var,
-                                              edge);
+                SetValues<decltype(c)::value>(row, pc.base, x0, x1, tmp, fv, lambda, radius, wx, wy,
+                                              ix, iy, var, edge);
             });
         }
     });
@@ -608,6 +634,8 @@ bool AppendComponent(const BandInputs& in,
         // The arrays through local pointers: the byte arrays would otherwise make every store
         // reload them from the band.
         const float* const radius = band->radius.data();
+        const float* const wx = band->wx.data();
+        const float* const wy = band->wy.data();
         const std::uint8_t* const edge = band->edge.data();
         const std::uint8_t* const var = band->var.data();
         float* const sx = band->sx.data();
@@ -634,6 +662,27 @@ bool AppendComponent(const BandInputs& in,
                 // The pixel below, where there is one (else any stored pixel: masked).
                 const int down = q ? q->base - pc.base : 0;
                 const bool has_below = q != nullptr;
+                if (directional) {
+                    // sigma_q = 1 / max(g_x n_x, g_y n_y) (preconditioned) or 1 / g^2, one per
+                    // node; the steps of p are g_x^2 sigma_q and g_y^2 sigma_q, the shrink's
+                    // factor g sigma_q (see Finalize).
+                    for (int x = x0; x < x1; ++x) {
+                        const int i = pc.base + x;
+                        const float g = radius[i], gx = wx[i], gy = wy[i];
+                        const bool ex = (edge[i] & 1) != 0, ey = (edge[i] & 2) != 0;
+                        const int vx = ex ? int(var[i]) + int(var[i + 1]) : 0;
+                        const int vy = ey && has_below ? int(var[i]) + int(var[i + down]) : 0;
+                        const float d =
+                            std::max(gx * static_cast<float>(vx), gy * static_cast<float>(vy));
+                        const float den = pre ? (d > 0.f ? d : g) : g * g;
+                        const bool node = g > 0.f;
+                        const float sq = node ? 1.f / den : 0.f;
+                        sx[i] = node && ex ? gx * gx * sq : 0.f;
+                        sy[i] = node && ey ? gy * gy * sq : 0.f;
+                        shrink[i] = node ? g * sq : 0.f;
+                    }
+                    return;
+                }
                 for (int x = x0; x < x1; ++x) {
                     const int i = pc.base + x;
                     const float g = radius[i];
@@ -657,21 +706,24 @@ bool AppendComponent(const BandInputs& in,
             sub_ranges(pc, above, [&](int x0, int x1, const RowPiece* q) {
                 const int up = q ? q->base - pc.base : 0;
                 const bool has_above = q != nullptr && y > 0;
+                // The weights of the x and y differences (radius, or wx and wy).
+                const float* const gx = directional ? band->wx.data() : radius;
+                const float* const gy = directional ? band->wy.data() : radius;
                 const auto one = [&](int x, float left) {
                     const int i = pc.base + x;
                     const std::uint8_t e = edge[i];
                     float colsum = 0.f;
-                    colsum += (e & 1) ? radius[i] : 0.f;
-                    colsum += (e & 2) ? radius[i] : 0.f;
+                    colsum += (e & 1) ? gx[i] : 0.f;
+                    colsum += (e & 2) ? gy[i] : 0.f;
                     colsum += left;
-                    colsum += has_above ? radius[i + up] : 0.f;
+                    colsum += has_above ? gy[i + up] : 0.f;
                     const float t = pre ? (colsum > 0.f ? 1.f / colsum : 0.f) : 1.f;
                     tau[i] = var[i] ? t : 0.f;
                 };
                 // The first column may be the storage's first pixel: its left neighbour is
                 // read only when it exists. Past it, the pixel left is stored (or slack).
-                if (x0 < x1) one(x0, x0 > 0 ? radius[pc.base + x0 - 1] : 0.f);
-                for (int x = x0 + 1; x < x1; ++x) one(x, radius[pc.base + x - 1]);
+                if (x0 < x1) one(x0, x0 > 0 ? gx[pc.base + x0 - 1] : 0.f);
+                for (int x = x0 + 1; x < x1; ++x) one(x, gx[pc.base + x - 1]);
             });
         }
     });

@@ -105,7 +105,8 @@ void WithChannels(int channels, F&& f) {
 struct BandInputs {
     const cv::Mat* image = nullptr;  // CV_32FC(channels)
     const cv::Mat1b* known = nullptr;
-    const cv::Mat1f* weights = nullptr;  // empty: g = 1
+    const cv::Mat* weights = nullptr;        // CV_32FC1 (g per pixel) or CV_32FC2 (g_x, g_y per
+                                             // pixel: directional); empty: g = 1
     const Components* components = nullptr;  // the variables' components (labels, runs)
     const cv::Mat* initial = nullptr;    // warm start at the unknown pixels (same type as
                                          // image, e.g. an upsampled coarse solution), or null
@@ -123,6 +124,7 @@ struct BandInputs {
 struct Band {
     int channels = 1;
     bool preconditioned = true;
+    bool directional = false;  // per-direction weights (g_x, g_y): ix, iy, wx, wy are set
     int size = 0;  // stored pixels
     std::vector<BandComponent> components;
     std::vector<SpanRow> rows;
@@ -136,7 +138,12 @@ struct Band {
     // c * size; they are laid out once Finalize has run).
     std::vector<float> u, ubar, px, py;
     std::vector<float> f;            // known value, planar
-    std::vector<float> radius;       // g at active nodes, else 0 (|p| <= radius)
+    std::vector<float> radius;       // g at active nodes, else 0 (|p| <= radius); directional:
+                                     // max(g_x, g_y)
+    // Directional weights, at active nodes (else 0): the node's x and y weights, and the
+    // ellipse |(p_x / g_x, p_y / g_y)| <= 1 written as p_x^2 ix + p_y^2 iy <= radius^2, with
+    // ix = (radius / g_x)^2 (0 where g_x = 0: p_x stays 0 there, its step being 0), iy alike.
+    std::vector<float> wx, wy, ix, iy;
     std::vector<float> sx, sy;       // dual steps of the x / y differences (0: no edge)
     std::vector<float> shrink;       // Huber prox factor 1 / (1 + sigma alpha / g)
     std::vector<float> tau;          // primal step (0: fixed pixel, or a variable without any
@@ -175,6 +182,10 @@ bool AppendComponent(const BandInputs& in,
 /// the steps: preconditioned (Pock-Chambolle 2011, alpha = 1, in the p = g q form) sigma =
 /// g / (s n_var), tau = s / (sum of g over the edges at the pixel), or scalar sigma0 / s, tau0 s,
 /// with s the component's step scale (s = scale_factor * its box range when step_scale is 0).
+/// Directional weights (p_x = g_x q_x, p_y = g_y q_y, one dual step sigma_q per node so that the
+/// prox stays a projection onto the unit ball of q): sigma_q = 1 / (s max(g_x n_x, g_y n_y))
+/// preconditioned, sigma0 / (s radius^2) scalar, and the steps of p are g_x^2 sigma_q and
+/// g_y^2 sigma_q; with g_x = g_y = g both reduce to the above.
 /// Also derives the Huber shrink and the data-term prox factors. A band storing at least
 /// parallel_min_pixels pixels runs its per-pixel passes in parallel.
 void Finalize(float step_scale,

@@ -29,9 +29,10 @@ void PrepareDualRepair(const Band& b, DualRepair* r) {
     const float* lam = b.lambda.data();
     const float* sx = b.sx.data();
     const float* sy = b.sy.data();
-    const float* rad = b.radius.data();
-    const auto tier_of = [&](int node) {  // branch-free: the weights vary pixel to pixel
-        const float g = rad[node];
+    // The weights of the x and y differences (directional: their own, else the node's g).
+    const float* gx = b.directional ? b.wx.data() : b.radius.data();
+    const float* gy = b.directional ? b.wy.data() : b.radius.data();
+    const auto tier_of = [&](float g) {  // branch-free: the weights vary pixel to pixel
         return static_cast<std::int8_t>(int(g < kTierWeight[0]) + int(g < kTierWeight[1]));
     };
     // The free variables (tau > 0 only at variables; the primal spans hold each once), by
@@ -74,14 +75,15 @@ void PrepareDualRepair(const Band& b, DualRepair* r) {
         if (sy[up] > 0.f) {
             nb[kUp] = neighbour(up);
             if (nb[kUp] >= 0) nbr[4 * static_cast<std::size_t>(nb[kUp]) + kDown] = s;
-            t[kUp] = tier_of(up);
+            t[kUp] = tier_of(gy[up]);
         } else {
             nb[kUp] = kNone;
             up = kNone;
             t[kUp] = 2;
         }
-        t[kLeft] = tier_of(i - 1);
-        t[kRight] = t[kDown] = tier_of(i);
+        t[kLeft] = tier_of(gx[i - 1]);
+        t[kRight] = tier_of(gx[i]);
+        t[kDown] = tier_of(gy[i]);
     }
     // Breadth first from the fixed pixels, tier by tier: a variable is reached over an edge of
     // the lowest tier that reaches it, and within a tier by the fewest edges. Each edge is
@@ -181,12 +183,16 @@ void RepairDual(Band* band, DualRepair* r) {
                 r->residual[static_cast<std::size_t>(ed.parent) * C + c] += w;
         }
     }
-    // Back onto |p| <= g (as the dual step projects) at the nodes the routing changed.
+    // Back onto |p| <= g (as the dual step projects; directional: the node's ellipse) at the
+    // nodes the routing changed.
+    const bool dir = b.directional;
     for (const DualRepair::Edge& ed : r->edges) {
         const int node = ed.node;
+        const float wx = dir ? b.ix[node] : 1.f, wy = dir ? b.iy[node] : 1.f;
         float n2 = 0.f;
         for (int c = 0; c < C; ++c) {
-            n2 += px[c * n + node] * px[c * n + node] + py[c * n + node] * py[c * n + node];
+            const float x = px[c * n + node], y = py[c * n + node];
+            n2 += dir ? x * x * wx + y * y * wy : x * x + y * y;
         }
         const float g = rad[node];
         if (!(n2 > g * g)) continue;

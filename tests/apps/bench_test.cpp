@@ -87,6 +87,7 @@ TEST(RestoreTradeoff, ThePeersAreOpenCvsMethods) {
     EXPECT_EQ(peer, (std::map<std::string, bool>{{"huber", false},
                                                  {"tv", false},
                                                  {"huber_to_gap", false},
+                                                 {"huber_pixel_weights", false},
                                                  {"huber_unweighted", false},
                                                  {"cv_inpaint_ns", true},
                                                  {"cv_inpaint_telea", true},

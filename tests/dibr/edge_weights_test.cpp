@@ -61,5 +61,34 @@ TEST(EdgeWeights, OptionsValidated) {
     EXPECT_THROW(ParseEdgeWeightKind("gauss"), InvalidArgument);
 }
 
+// g_x from the colour difference to the right only, g_y from the one below only, with the law
+// and floor of ComputeEdgeWeights; 1 where the difference leaves the image.
+TEST(EdgeWeights, DirectionalWeightsTakeEachDifferenceAlone) {
+    ColorImage c(6, 8, cv::Vec3b(0, 0, 0));
+    c(2, 4) = cv::Vec3b(24, 0, 0);  // |difference|^2 / 3 = 192 to its left and upper neighbours
+    EdgeWeightOptions o;
+    o.s = 8.f;
+    o.min_weight = 0.f;
+    const cv::Mat2f g = ComputeDirectionalEdgeWeights(c, o);
+    const float w = 1.f / (1.f + 192.f / 64.f);
+    EXPECT_FLOAT_EQ(g(2, 3)[0], w);    // x difference (2,3) -> (2,4)
+    EXPECT_FLOAT_EQ(g(2, 3)[1], 1.f);  // y difference (2,3) -> (3,3): uniform
+    EXPECT_FLOAT_EQ(g(1, 4)[1], w);    // y difference (1,4) -> (2,4)
+    EXPECT_FLOAT_EQ(g(1, 4)[0], 1.f);
+    EXPECT_FLOAT_EQ(g(2, 4)[0], w);  // (2,4) -> (2,5)
+    EXPECT_FLOAT_EQ(g(2, 4)[1], w);  // (2,4) -> (3,4)
+    // One weight per pixel at (2,3) takes both differences: the x one is large.
+    EXPECT_FLOAT_EQ(ComputeEdgeWeights(c, o)(2, 3), w);
+    for (int y = 0; y < 6; ++y) EXPECT_FLOAT_EQ(g(y, 7)[0], 1.f);  // last column
+    for (int x = 0; x < 8; ++x) EXPECT_FLOAT_EQ(g(5, x)[1], 1.f);  // last row
+    o.min_weight = 0.5f;
+    EXPECT_FLOAT_EQ(ComputeDirectionalEdgeWeights(c, o)(2, 3)[0], 0.5f);
+    o.per_direction = true;
+    EXPECT_EQ(ComputeTvWeights(c, o).type(), CV_32FC2);
+    o.per_direction = false;
+    EXPECT_EQ(ComputeTvWeights(c, o).type(), CV_32FC1);
+    EXPECT_THROW(ComputeDirectionalEdgeWeights(ColorImage(), o), InvalidArgument);
+}
+
 }  // namespace
 }  // namespace vantage

@@ -14,6 +14,8 @@ struct ReferenceTvProblem {
     std::vector<cv::Mat1f> f;  // channels
     cv::Mat1b known;           // nonzero = known
     cv::Mat1f g;               // weights, or empty
+    cv::Mat2f g2;              // directional weights (g_x, g_y), or empty (1 channel, no
+                               // data term: ReferenceDirectionalTvSolve)
     float alpha = 0.f;         // Huber
     float lambda = 0.f;        // data weight on the known pixels within ring of a hole
     int ring = 2;
@@ -106,6 +108,61 @@ inline std::vector<cv::Mat1f> ReferenceTvSolve(const ReferenceTvProblem& pr,
                     u[c].at<float>(y, x) = v;
                     ubar[c].at<float>(y, x) = 2 * v - old;
                 }
+            }
+        }
+    }
+    return u;
+}
+
+// The directional model's textbook iteration in the q form (one channel, hard constraint):
+// K u = (g_x d_x u, g_y d_y u), min_u sum h_beta(|K u|) with beta = max(g_x, g_y) alpha, i.e.
+// q <- proj_{|q| <= 1}((q + sigma K ubar) / (1 + sigma beta)), u <- u - tau K^T q on the holes.
+// |K| <= sqrt(8) for weights in [0, 1]: tau sigma 8 < 1 suffices. Independent of the solver's
+// p = g q form and its ellipse.
+inline cv::Mat1f ReferenceDirectionalTvSolve(const ReferenceTvProblem& pr,
+                                             int iterations,
+                                             float tau,
+                                             float sigma) {
+    const int W = pr.known.cols, H = pr.known.rows;
+    const cv::Mat1f& f = pr.f[0];
+    cv::Mat1f u = f.clone();
+    u.setTo(cv::mean(f, pr.known)[0], pr.known == 0);
+    cv::Mat1f ubar = u.clone();
+    cv::Mat1f qx = cv::Mat1f::zeros(H, W), qy = cv::Mat1f::zeros(H, W);
+    const auto gx = [&](int y, int x) { return pr.g2(y, x)[0]; };
+    const auto gy = [&](int y, int x) { return pr.g2(y, x)[1]; };
+    for (int it = 0; it < iterations; ++it) {
+        cv::Mat1f dx, dy;
+        ReferenceGradient(ubar, &dx, &dy);
+        for (int y = 0; y < H; ++y) {
+            for (int x = 0; x < W; ++x) {
+                const double beta = std::max(gx(y, x), gy(y, x)) * pr.alpha;
+                double a = (qx(y, x) + sigma * gx(y, x) * dx(y, x)) / (1 + sigma * beta);
+                double b = (qy(y, x) + sigma * gy(y, x) * dy(y, x)) / (1 + sigma * beta);
+                const double n = std::sqrt(a * a + b * b);
+                if (n > 1) {
+                    a /= n;
+                    b /= n;
+                }
+                qx(y, x) = static_cast<float>(a);
+                qy(y, x) = static_cast<float>(b);
+            }
+        }
+        cv::Mat1f px(H, W), py(H, W);  // K^T q = -div(g_x q_x, g_y q_y)
+        for (int y = 0; y < H; ++y) {
+            for (int x = 0; x < W; ++x) {
+                px(y, x) = gx(y, x) * qx(y, x);
+                py(y, x) = gy(y, x) * qy(y, x);
+            }
+        }
+        const cv::Mat1f div = ReferenceDivergence(px, py);
+        for (int y = 0; y < H; ++y) {
+            for (int x = 0; x < W; ++x) {
+                if (pr.known(y, x)) continue;
+                const float old = u(y, x);
+                const float v = old + tau * div(y, x);
+                u(y, x) = v;
+                ubar(y, x) = 2 * v - old;
             }
         }
     }

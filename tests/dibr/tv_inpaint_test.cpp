@@ -360,32 +360,45 @@ TEST(TvInpaint, AddingAConstantAddsIt) {
     EXPECT_LT(MaxAbsDiff(b - 3.f, a), 1e-4);
 }
 
-TEST(TvInpaint, NarrowBandEqualsFullImageOracle) {
-    for (int seed = 0; seed < 3; ++seed) {
-        std::mt19937 rng(100 + seed);
-        const cv::Mat1f f = RandomImage(28, 20, &rng);
-        const cv::Mat1b hole = RandomHoles(28, 20, &rng, 3);
-        cv::Mat1f g(f.size());
-        std::uniform_real_distribution<float> ug(0.2f, 1.f);
-        for (float& v : g) v = ug(rng);
-        testing::ReferenceTvProblem pr;
-        pr.f = {f};
-        pr.known = hole == 0;
-        pr.g = g;
-        pr.alpha = 0.05f;
-        const cv::Mat1f ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
-        for (TvStepRule rule : {TvStepRule::kPreconditioned, TvStepRule::kScalar}) {
-            TvInpaintOptions o = Tight(pr.alpha);
-            o.step_rule = rule;
-            o.gap_tolerance = 3e-5f;  // float iterates level off at ~1e-5 with these weights
-            o.max_iterations = 50000;
-            TvInpainter tv(o);
-            const TvInpaintResult r = tv.Inpaint(f, pr.known, g);
-            EXPECT_TRUE(r.converged)
-                << "relative gap " << r.relative_gap << " after " << r.iterations;
-            EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4) << "seed " << seed << " " << ToString(rule);
-        }
+// The band solver with both step rules against the full-image oracle on a random problem: one
+// weight per pixel (ReferenceTvSolve) or per direction (ReferenceDirectionalTvSolve).
+void ExpectBandEqualsOracle(unsigned seed, bool directional) {
+    std::mt19937 rng(seed);
+    const cv::Mat1f f = RandomImage(28, 20, &rng);
+    const cv::Mat1b hole = RandomHoles(28, 20, &rng, 3);
+    std::uniform_real_distribution<float> ug(0.2f, 1.f);
+    testing::ReferenceTvProblem pr;
+    pr.f = {f};
+    pr.known = hole == 0;
+    pr.alpha = 0.05f;
+    cv::Mat g;
+    cv::Mat1f ref;
+    if (directional) {
+        pr.g2.create(f.size());
+        for (cv::Vec2f& v : pr.g2) v = cv::Vec2f(ug(rng), ug(rng));
+        g = pr.g2;
+        ref = testing::ReferenceDirectionalTvSolve(pr, 30000, 0.35f, 0.35f);
+    } else {
+        pr.g.create(f.size());
+        for (float& v : pr.g) v = ug(rng);
+        g = pr.g;
+        ref = testing::ReferenceTvSolve(pr, 30000, 0.35f, 0.35f)[0];
     }
+    for (TvStepRule rule : {TvStepRule::kPreconditioned, TvStepRule::kScalar}) {
+        TvInpaintOptions o = Tight(pr.alpha);
+        o.step_rule = rule;
+        o.gap_tolerance = 3e-5f;  // float iterates level off at ~1e-5 with these weights
+        o.max_iterations = 50000;
+        TvInpainter tv(o);
+        const TvInpaintResult r = tv.Inpaint(f, pr.known, g);
+        EXPECT_TRUE(r.converged) << "relative gap " << r.relative_gap << " after " << r.iterations;
+        EXPECT_GT(r.exact_components, 0);  // the one-pixel holes
+        EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4) << "seed " << seed << " " << ToString(rule);
+    }
+}
+
+TEST(TvInpaint, NarrowBandEqualsFullImageOracle) {
+    for (unsigned seed = 100; seed < 103; ++seed) ExpectBandEqualsOracle(seed, false);
 }
 
 // A ring's rows through its inside are stored as two pieces (the inside is wider than
@@ -828,13 +841,9 @@ TEST(TvInpaint, FarDepthsStayAccurate) {
     EXPECT_LT(MaxAbsDiff(cv::Mat1f(r.image) - 1e4f, near), 5e-3);  // a few float ulps at 1e4
 }
 
-TEST(TvInpaint, WeightsOfExactlyZeroAndOne) {
-    std::mt19937 rng(11);
-    const cv::Mat1f f = RandomImage(32, 24, &rng);
-    const cv::Mat1b hole = RandomHoles(32, 24, &rng, 6);
-    cv::Mat1f g(f.size());
-    std::bernoulli_distribution b(0.5);
-    for (float& v : g) v = b(rng) ? 1.f : 0.f;
+// Both step rules on (f, hole, g): a finite result inside the known values' range (the maximum
+// principle), a finite energy and a non-negative gap.
+void ExpectFiniteInsideTheRange(const cv::Mat1f& f, const cv::Mat1b& hole, const cv::Mat& g) {
     for (TvStepRule rule : {TvStepRule::kPreconditioned, TvStepRule::kScalar}) {
         TvInpaintOptions o = Tight(0.02f);
         o.step_rule = rule;
@@ -844,11 +853,26 @@ TEST(TvInpaint, WeightsOfExactlyZeroAndOne) {
         double lo, hi, flo, fhi;
         cv::minMaxLoc(r.image, &lo, &hi);
         cv::minMaxLoc(f, &flo, &fhi);
-        EXPECT_TRUE(cv::checkRange(r.image));
-        EXPECT_GE(lo, flo);  // the maximum principle
+        EXPECT_TRUE(cv::checkRange(r.image)) << ToString(rule);
+        EXPECT_GE(lo, flo);
         EXPECT_LE(hi, fhi);
         EXPECT_TRUE(std::isfinite(r.energy) && std::isfinite(r.gap));
+        EXPECT_GE(r.gap, 0.0);
     }
+}
+
+TEST(TvInpaint, WeightsOfExactlyZeroAndOne) {
+    std::mt19937 rng(11);
+    const cv::Mat1f f = RandomImage(32, 24, &rng);
+    const cv::Mat1b hole = RandomHoles(32, 24, &rng, 6);
+    cv::Mat1f g(f.size());
+    std::bernoulli_distribution b(0.5);
+    for (float& v : g) v = b(rng) ? 1.f : 0.f;
+    ExpectFiniteInsideTheRange(f, hole, g);
+    // Per direction, each of g_x and g_y 0 or 1 on its own.
+    cv::Mat2f g2(f.size());
+    for (cv::Vec2f& v : g2) v = cv::Vec2f(b(rng) ? 1.f : 0.f, b(rng) ? 1.f : 0.f);
+    ExpectFiniteInsideTheRange(f, hole, g2);
     TvInpainter tv;
     const TvInpaintResult z = tv.Inpaint(f, hole == 0, cv::Mat1f::zeros(f.size()));
     EXPECT_TRUE(cv::checkRange(z.image));
@@ -1413,6 +1437,144 @@ TEST(TvInpaint, ReportsTheGapAndStopsAtTheTolerance) {
     const TvInpaintResult once = TvInpainter(o).Inpaint(f, hole == 0);
     EXPECT_EQ(once.iterations, 7);
     EXPECT_GT(once.gap, 0.0);
+}
+
+// Directional weights (g_x, g_y per pixel, CV_32FC2): the band solver, its one-pixel solves
+// and both step rules reach the q-form oracle's minimiser, which shares no code with the p = g q
+// form and its ellipse.
+TEST(TvInpaintDirectional, NarrowBandEqualsFullImageOracle) {
+    for (unsigned seed = 300; seed < 303; ++seed) ExpectBandEqualsOracle(seed, true);
+}
+
+// g_x = g_y = g as two channels is the one-weight model: the same minimiser, one channel and
+// three coupled channels, with the data term too.
+TEST(TvInpaintDirectional, EqualDirectionsAreTheOneWeightModel) {
+    const RandomProblem p(60, 40, 10, 21);
+    cv::Mat2f g2;
+    cv::merge(std::vector<cv::Mat1f>{p.g, p.g}, g2);
+    std::mt19937 rng(5);
+    std::vector<cv::Mat1f> ch = {p.f, RandomImage(60, 40, &rng), RandomImage(60, 40, &rng)};
+    cv::Mat3f f3;
+    cv::merge(ch, f3);
+    for (const float lambda : {0.f, 5.f}) {
+        TvInpaintOptions o = Tight(0.05f);
+        o.lambda = lambda;
+        o.gap_tolerance = 1e-6f;
+        o.max_iterations = 50000;
+        for (const cv::Mat& f : {cv::Mat(p.f), cv::Mat(f3)}) {
+            TvInpainter a(o), b(o);
+            const TvInpaintResult one = a.Inpaint(f, p.known, p.g);
+            const TvInpaintResult two = b.Inpaint(f, p.known, g2);
+            EXPECT_TRUE(one.converged && two.converged);
+            EXPECT_LT(MaxAbsDiff(one.image, two.image), 1e-4)
+                << f.channels() << " channels, lambda " << lambda;
+            EXPECT_NEAR(one.energy, two.energy, 1e-4 * one.energy);
+        }
+    }
+}
+
+// Horizontal stripes make every vertical colour difference large, so one weight per pixel is
+// at its floor everywhere and the fill is the unweighted one (it clips the block's corner);
+// with a weight per direction only the x differences across the block's vertical colour edge
+// are cheap, and the cut follows the block's edges.
+TEST(TvInpaintDirectional, StripesLeaveTheVerticalEdgeToTheXWeights) {
+    StepScene s = MakeStep();
+    for (int y = 0; y < s.color.rows; ++y) {
+        for (int x = 0; x < s.color.cols; ++x) {
+            const int d = y % 2 ? 50 : -50;
+            const cv::Vec3b c = s.color(y, x);
+            s.color(y, x) =
+                cv::Vec3b(cv::saturate_cast<uchar>(c[0] + d), cv::saturate_cast<uchar>(c[1] + d),
+                          cv::saturate_cast<uchar>(c[2] + d));
+        }
+    }
+    TvInpainter tv(Tight(0.f));
+    const cv::Mat1f dir = tv.RestoreDepth(s.depth_in, ComputeDirectionalEdgeWeights(s.color)).image;
+    const cv::Mat1f pix = tv.RestoreDepth(s.depth_in, ComputeEdgeWeights(s.color)).image;
+    int wrong_dir = 0, wrong_pix = 0;
+    for (int y = 0; y < s.hole.rows; ++y) {
+        for (int x = 0; x < s.hole.cols; ++x) {
+            if (!s.hole(y, x) || (x == 19 && y == 14)) continue;  // the corner pixel: between
+            wrong_dir += std::abs(dir(y, x) - s.depth_gt(y, x)) > 0.05f;
+            wrong_pix += std::abs(pix(y, x) - s.depth_gt(y, x)) > 0.05f;
+        }
+    }
+    EXPECT_EQ(wrong_dir, 0);
+    EXPECT_GT(wrong_pix, 10);
+}
+
+// (g_x, g_y) uniform in [lo, 1).
+cv::Mat2f RandomDirectionalWeights(cv::Size size, unsigned seed, float lo) {
+    cv::Mat2f g(size);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> ug(lo, 1.f);
+    for (cv::Vec2f& v : g) v = cv::Vec2f(ug(rng), ug(rng));
+    return g;
+}
+
+TEST(TvInpaintDirectional, OneAndTwoThreadsIdentical) {
+    const RandomProblem p(160, 120, 40, 13);
+    const cv::Mat2f g2 = RandomDirectionalWeights(p.g.size(), 3, 0.f);
+    TvInpaintOptions o;
+    o.huber_alpha = 0.1f;
+    o.parallel_min_pixels = 64;
+    o.batch_variables = 64;
+    TvInpaintResult r1, r2;
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+        r1 = TvInpainter(o).Inpaint(p.f, p.known, g2);
+    }
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+        r2 = TvInpainter(o).Inpaint(p.f, p.known, g2);
+    }
+    EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0);
+    EXPECT_EQ(r1.energy, r2.energy);
+    EXPECT_EQ(r1.gap, r2.gap);
+    EXPECT_EQ(r1.iterations, r2.iterations);
+}
+
+TEST(TvInpaintDirectional, BadWeightsRejectedWithClearMessage) {
+    std::mt19937 rng(2);
+    const cv::Mat1f f = RandomImage(12, 8, &rng);
+    const cv::Mat1b known = RandomHoles(12, 8, &rng, 2) == 0;
+    TvInpainter tv;
+    try {
+        tv.Inpaint(f, known, cv::Mat3f(f.size(), cv::Vec3f(1, 1, 1)));
+        ADD_FAILURE() << "three-channel weights accepted";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("CV_32FC2"), std::string::npos) << e.what();
+    }
+    cv::Mat2f g(f.size(), cv::Vec2f(1, 1));
+    g(3, 5)[1] = -0.5f;
+    try {
+        tv.Inpaint(f, known, g);
+        ADD_FAILURE() << "negative weight accepted";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("(u=5, v=3) (y) is -0.5"), std::string::npos)
+            << e.what();
+    }
+    g(3, 5)[1] = std::numeric_limits<float>::quiet_NaN();
+    EXPECT_THROW(tv.Inpaint(f, known, g), InvalidArgument);
+}
+
+// The coarse-to-fine start with directional weights (downsampled per direction) reaches the
+// same minimiser.
+TEST(TvInpaintDirectional, CoarseToFineReachesTheSameMinimiser) {
+    const RandomProblem p(96, 64, 8, 31);
+    const cv::Mat2f g2 = RandomDirectionalWeights(p.g.size(), 8, 0.2f);
+    TvInpaintOptions o = Tight(0.05f);
+    o.gap_tolerance = 1e-6f;
+    o.max_iterations = 50000;
+    TvInpainter plain(o);
+    o.warm_start = TvWarmStart::kCoarseToFine;
+    o.coarse_min_variables = 16;
+    o.coarse_min_size_px = 8;
+    TvInpainter coarse(o);
+    const TvInpaintResult a = plain.Inpaint(p.f, p.known, g2);
+    const TvInpaintResult b = coarse.Inpaint(p.f, p.known, g2);
+    EXPECT_TRUE(a.converged && b.converged);
+    EXPECT_LT(MaxAbsDiff(a.image, b.image), 1e-3);
 }
 
 }  // namespace
