@@ -789,7 +789,7 @@ struct StreamPipeline::Impl {
         const bool ok = Work(c_restore, f->depth_index, f->depth_t, [&] {
             if (f->color.empty()) f->color = ReadColorFor(f->color_index);
             if (opt.synthesis.restore) {
-                const cv::Mat1f g_img = ComputeEdgeWeights(f->color, opt.synthesis.restore_weights);
+                const cv::Mat g_img = ComputeTvWeights(f->color, opt.synthesis.restore_weights);
                 f->restored = DepthImage(restorer.RestoreDepth(f->depth, g_img).image);
             } else {
                 f->restored = f->depth;

@@ -41,7 +41,7 @@ ViewSynthesisResult ViewSynthesizer::Render(const DepthImage& depth,
     ViewSynthesisResult out;
     if (options_.restore) {
         const auto t0 = std::chrono::steady_clock::now();
-        const cv::Mat1f g = ComputeEdgeWeights(color, options_.restore_weights);
+        const cv::Mat g = ComputeTvWeights(color, options_.restore_weights);
         out.restored = DepthImage(restorer_.RestoreDepth(depth, g).image);
         out.restore_ms = MsSince(t0);
     } else {

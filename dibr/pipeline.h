@@ -27,7 +27,12 @@ struct ViewSynthesisOptions {
         o.huber_alpha = 0.02f;  // m / px
         return o;
     }();
-    EdgeWeightOptions restore_weights;  // colour weights of the restoration
+    // Colour weights of the restoration: one per pixel here, where `vantage restore` takes one
+    // per direction (dibr/README.md "Weights per direction": per direction with this alpha the
+    // built-in views from the eye gained 0.02 / 0.05 dB at 15 / 20 cm and the held-out views
+    // 0.06-0.17 dB, but their disoccluded pixels lost 0.04 / 0.25 dB, and Middlebury stayed
+    // within 0.02 dB; with alpha 0.1 too the views lost 0.02 / 0.27 dB).
+    EdgeWeightOptions restore_weights;
     WarpOptions warp;
     DisocclusionOptions disocclusion;
 
