@@ -208,7 +208,7 @@ __attribute__((always_inline)) inline void ForLanes(int i0, int i1, F&& terms) {
 // (u, p) += rho ((u~, p~) - (u, p)). An iteration runs the dual half of one such step and the
 // primal half of the next (ubar = 2 u~ - u carries the extrapolation between them), so its
 // first iteration from p = 0 is exactly the plain algorithm's. kDir: directional weights (the
-// dual's feasible set is the ellipse p_x^2 ix + p_y^2 iy <= g^2 at each node, band.h).
+// dual's feasible set is the ellipse p_x^2 ix + p_y^2 iy <= 1 at each node, band.h).
 template <int C, bool kDir>
 struct BandSolver {
     Band& b;
@@ -255,9 +255,13 @@ struct BandSolver {
                         n2 += qx[c] * qx[c] + qy[c] * qy[c];
                     }
                 }
-                const float g = rad[i];
-                const float s =
-                    g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
+                float s;
+                if constexpr (kDir) {
+                    s = 1.f / std::max(1.f, std::sqrt(n2));  // no radius to read
+                } else {
+                    const float g = rad[i];
+                    s = g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
+                }
                 for (int c = 0; c < C; ++c) {
                     if constexpr (kRelax) {
                         px[c][i] += rho * (qx[c] * s - px[c][i]);
@@ -449,7 +453,7 @@ struct BandSolver {
     // Inactive nodes inside a span have g = 0 and p = 0: their terms are 0. Directional (g the
     // larger of g_x, g_y): F(z) = h_{g alpha}(|(g_x z_x, g_y z_y)|) = g h_alpha(|z~|) with
     // z~ = (g_x z_x, g_y z_y) / g, F*(p) = alpha |p~|^2 / (2 g) on |p~| <= g with
-    // p~^2 = p_x^2 ix + p_y^2 iy: the same terms with z~ and p~.
+    // p~^2 = g^2 (p_x^2 ix + p_y^2 iy): the same terms with z~ and p~.
     __attribute__((noinline)) VANTAGE_SIMD_CLONES void DualGaps(
         int j0, int j1, float alpha, const float* PX, const float* PY) {
         const float* __restrict uu[C];
@@ -478,12 +482,12 @@ struct BandSolver {
                 const float g = rad[i];
                 // sx, sy > 0 exactly where the difference exists at an active node with g > 0.
                 const bool ex = sx[i] > 0.f, ey = sy[i] > 0.f;
-                // Directional: (g_x / g)^2 = 1 / ix where the x difference exists (there
-                // g_x > 0, so ix > 0), and alike for y.
+                // Directional: (g_x / g)^2 = 1 / (g^2 ix) where the x difference exists (there
+                // g, g_x > 0, so ix > 0), and alike for y.
                 float wx2 = 1.f, wy2 = 1.f;
                 if constexpr (kDir) {
-                    wx2 = ex ? 1.f / ix[i] : 0.f;
-                    wy2 = ey ? 1.f / iy[i] : 0.f;
+                    wx2 = ex ? 1.f / (g * g * ix[i]) : 0.f;
+                    wy2 = ey ? 1.f / (g * g * iy[i]) : 0.f;
                 }
                 float z2 = 0.f, zp = 0.f, pp = 0.f;
                 for (int c = 0; c < C; ++c) {
@@ -493,7 +497,7 @@ struct BandSolver {
                     zp += zx * px[c][i] + zy * py[c][i];
                     if constexpr (kDir) {
                         z2 += zx * zx * wx2 + zy * zy * wy2;
-                        pp += px[c][i] * px[c][i] * ix[i] + py[c][i] * py[c][i] * iy[i];
+                        pp += (px[c][i] * px[c][i] * ix[i] + py[c][i] * py[c][i] * iy[i]) * g * g;
                     } else {
                         z2 += zx * zx + zy * zy;
                         pp += px[c][i] * px[c][i] + py[c][i] * py[c][i];

@@ -319,9 +319,8 @@ void SetValues(const PixelRow& r,
             radius[i] = active ? g : 0.f;
             wx[i] = active ? gx : 0.f;
             wy[i] = active ? gy : 0.f;
-            const float rx = gx > 0.f ? g / gx : 0.f, ry = gy > 0.f ? g / gy : 0.f;
-            ix[i] = active ? rx * rx : 0.f;
-            iy[i] = active ? ry * ry : 0.f;
+            ix[i] = active && gx > 0.f ? 1.f / (gx * gx) : 0.f;
+            iy[i] = active && gy > 0.f ? 1.f / (gy * gy) : 0.f;
         } else {
             const float g = r.weights != nullptr ? r.weights[x] : 1.f;
             radius[i] = active ? g : 0.f;

@@ -141,8 +141,8 @@ struct Band {
     std::vector<float> radius;       // g at active nodes, else 0 (|p| <= radius); directional:
                                      // max(g_x, g_y)
     // Directional weights, at active nodes (else 0): the node's x and y weights, and the
-    // ellipse |(p_x / g_x, p_y / g_y)| <= 1 written as p_x^2 ix + p_y^2 iy <= radius^2, with
-    // ix = (radius / g_x)^2 (0 where g_x = 0: p_x stays 0 there, its step being 0), iy alike.
+    // ellipse |(p_x / g_x, p_y / g_y)| <= 1 written as p_x^2 ix + p_y^2 iy <= 1, with
+    // ix = 1 / g_x^2 (0 where g_x = 0: p_x stays 0 there, its step being 0), iy alike.
     std::vector<float> wx, wy, ix, iy;
     std::vector<float> sx, sy;       // dual steps of the x / y differences (0: no edge)
     std::vector<float> shrink;       // Huber prox factor 1 / (1 + sigma alpha / g)

@@ -194,7 +194,7 @@ void RepairDual(Band* band, DualRepair* r) {
             const float x = px[c * n + node], y = py[c * n + node];
             n2 += dir ? x * x * wx + y * y * wy : x * x + y * y;
         }
-        const float g = rad[node];
+        const float g = dir ? 1.f : rad[node];  // (directional: the ellipse's own scale)
         if (!(n2 > g * g)) continue;
         const float k = g / std::max(std::max(g, std::sqrt(n2)), std::numeric_limits<float>::min());
         for (int c = 0; c < C; ++c) {
