@@ -67,8 +67,10 @@ TEST(RestoreRealData, TeddyHuberTvBeatsCvInpaint) {
     const cv::Mat1b eval = hole & (gt > 0.f);
     DepthImage in = gt.clone();
     in.setTo(0.f, hole);
+    // The restore command's solver and weights (one per direction).
     TvInpainter tv(apps::DefaultTvOptions(apps::RestoreMethod::kHuber));
-    const TvInpaintResult r = tv.RestoreDepth(in, ComputeEdgeWeights(color));
+    const TvInpaintResult r =
+        tv.RestoreDepth(in, ComputeTvWeights(color, apps::DefaultRestoreWeights()));
     const double ours = Rmse(r.image, gt, eval);
     const double ns = Rmse(CvInpaint(in, hole, cv::INPAINT_NS), gt, eval);
     const double telea = Rmse(CvInpaint(in, hole, cv::INPAINT_TELEA), gt, eval);
@@ -95,6 +97,7 @@ TEST(RestoreRealData, RestoreCommandWritesDepthAndSummary) {
     const nlohmann::json j = apps::RunRestore(args);
     ASSERT_EQ(j["frames"].size(), 1u);
     EXPECT_TRUE(j["weighted"].get<bool>());
+    EXPECT_TRUE(j["weights"]["per_direction"].get<bool>());
     EXPECT_GT(j["frames"][0]["holes"].get<int>(), 0);
     const std::string png =
         (fs::path(args.out_dir) / j["frames"][0]["file"].get<std::string>()).string();
@@ -102,6 +105,8 @@ TEST(RestoreRealData, RestoreCommandWritesDepthAndSummary) {
     EXPECT_TRUE(fs::exists(fs::path(args.out_dir) / "summary.json"));
     EXPECT_THROW(apps::RunRestore(args), IoError);  // no --overwrite
     args.overwrite = true;
+    args.weights.per_direction = false;  // --pixel-weights
+    EXPECT_FALSE(apps::RunRestore(args)["weights"]["per_direction"].get<bool>());
     args.method = apps::RestoreMethod::kTgv;
     args.tgv.max_iterations = 50;
     EXPECT_EQ(apps::RunRestore(args)["method"], "tgv");
