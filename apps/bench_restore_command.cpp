@@ -196,6 +196,7 @@ nlohmann::json SolverJson(const TvInpaintResult& r) {
             {"exact_components", r.exact_components},
             {"band_pixels", r.band_pixels},
             {"step_growth", r.step_growth},
+            {"hot_row_passes", r.hot_row_passes},
             {"solver_ms", r.seconds * 1e3}};
 }
 

@@ -72,6 +72,7 @@ nlohmann::json ToJson(const TvInpaintOptions& o) {
             {"step_adapt_max_growth", o.step_adapt_max_growth},
             {"step_adapt_min_gap", o.step_adapt_min_gap},
             {"dual_repair_trigger", o.dual_repair_trigger},
+            {"hot_row_iterations", o.hot_row_iterations},
             {"max_iterations", o.max_iterations},
             {"gap_tolerance", o.gap_tolerance},
             {"change_tolerance", o.change_tolerance},
@@ -224,6 +225,7 @@ nlohmann::json RunRestore(const RestoreArgs& args) {
                       {"energy", r.energy},
                       {"relative_gap", r.relative_gap},
                       {"step_growth", r.step_growth},
+                      {"hot_row_passes", r.hot_row_passes},
                       {"converged", r.converged},
                       {"unfilled", r.unfilled_pixels},
                       {"ms", r.seconds * 1e3}});
@@ -314,6 +316,11 @@ void RegisterRestoreCommand(CLI::App& app, CommandSet& set) {
                     "A stopping test whose gap is within this factor of the tolerance also takes "
                     "the gap at the dual with its divergence routed to the known pixels, and "
                     "keeps the smaller (0 = the iterate's own dual only)")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--hot-row-iterations", args->tv.hot_row_iterations,
+                    "Local refinement: near the tolerance, the rows that hold most of the gap "
+                    "iterate this many times on their own before the band goes on (0 = off)")
         ->capture_default_str()
         ->check(CLI::NonNegativeNumber);
     cmd->add_option("--weights", *weight_kind, "Colour weights: rational|exponential")

@@ -25,6 +25,10 @@ struct ViewSynthesisOptions {
         // held-out views 0.04-0.09 dB (`vantage demo`, built-in scene), although 0.1 restores
         // three of the four built-in `bench restore` cases to a lower RMSE.
         o.huber_alpha = 0.02f;  // m / px
+        // No local refinement: these solves stop at the 400-iteration cap 25-60x above the
+        // tolerance, where its passes buy nothing (`vantage bench dibr`, 640x480 restore 13.6
+        // -> 14.5 ms with it, teddy and cones unchanged).
+        o.hot_row_iterations = 0;
         return o;
     }();
     // Colour weights of the restoration: one per pixel here, where `vantage restore` takes one

@@ -97,6 +97,8 @@ void TvInpaintOptions::Validate() const {
         "TvInpaintOptions::step_adapt_max_growth = " << step_adapt_max_growth << ", need >= 1");
     VANTAGE_CHECK_ARG(std::isfinite(step_adapt_min_gap) && step_adapt_min_gap >= 0.f,
                       "TvInpaintOptions::step_adapt_min_gap = " << step_adapt_min_gap);
+    VANTAGE_CHECK_ARG(hot_row_iterations >= 0,
+                      "TvInpaintOptions::hot_row_iterations = " << hot_row_iterations);
     VANTAGE_CHECK_ARG(std::isfinite(dual_repair_trigger) && dual_repair_trigger >= 0.f,
                       "TvInpaintOptions::dual_repair_trigger = " << dual_repair_trigger);
     VANTAGE_CHECK_ARG(batch_variables > 0,
@@ -119,6 +121,10 @@ struct ComponentStats {
     int exact = 0;  // components solved without iterating
     float step_growth = 1.f;  // largest growth of a component's step ratio (adaptive steps)
     std::int64_t variables = 0, iterated_variables = 0, stored = 0;
+    bool primal_certified = false;  // its last stopping test met the tolerance at the dual the
+                                    // primal iterate defines (BandSolver::PrimalIterateDual)
+    int hot_passes = 0;             // local refinements (BandSolver::RefineHotRows)
+    std::int64_t hot_pixel_iterations = 0;  // their iterations x variables
 };
 
 // The state of one batch's solve between stopping tests.
@@ -136,6 +142,19 @@ struct BatchRun {
     // Per component at the last stopping test: the gap's node terms, box terms and energy
     // at the iterate's own dual (what the adaptive steps compare).
     std::vector<double> comp_nodes, comp_box, comp_energy;
+    // Per band row: nodes and pixels its spans iterate (set at Start), and the scratch of
+    // RefineHotRows.
+    std::vector<int> row_work;
+    // The dual the primal iterate defines (BandSolver::PrimalIterateDual): 0 outside the dual
+    // spans once set up (cert_ready), for the whole solve.
+    std::vector<float> cert_px, cert_py;
+    bool cert_ready = false;
+    bool primal_certificate = true;  // still taken (see Advance)
+    std::vector<double> row_gap;
+    bool row_gap_taken = false;  // row_gap holds this test's (TakeRowGaps)
+    std::vector<int> row_order;
+    std::vector<std::uint8_t> row_hot;
+    std::vector<std::pair<int, int>> hot_ranges;
 };
 
 // Iterations a band's row chunks run between two joins (at most; see IterateBlock).
@@ -147,6 +166,29 @@ constexpr int kBlockIterations = 10;
 // (each pass also moves the steps' cache lines to the thread that writes them).
 constexpr double kMaxStepGrowthPerTest = 2.0;
 constexpr float kMinStepGrowth = 1.5f;
+
+// Local refinement (TvInpaintOptions::hot_row_iterations): a stopping test whose gap is within
+// kHotRowTrigger times the tolerance refines the rows that hold kHotRowShare of the gap's terms,
+// kHotRowMargin rows around each, if they are at most kHotRowMaxWork of the band's work. On the
+// built-in `bench restore` cases the gap's terms late in a solve sit in a few dozen rows (640x480
+// view 1 at iteration 240: 87% in 12 of about 1 100 row spans, rows 244-264, a cut along a weak
+// colour edge). A trigger of 10 took 640x480 view 1 to 280 iterations, 30 to 220 (100 as 30);
+// a share of 0.5 or 0.7 refined sooner and more often for no fewer iterations; refining only
+// when the gap fell less than 1.5x or 2x since the last test lost 20 iterations at 320x180.
+constexpr double kHotRowTrigger = 30.0;
+constexpr double kHotRowShare = 0.9;
+constexpr int kHotRowMargin = 4;
+constexpr double kHotRowMaxWork = 0.35;
+constexpr int kHotRowMinSplitRows = 4 * kBlockIterations;
+
+// The third certificate (the dual the primal iterate defines, repaired) is taken at a test whose
+// repaired gap is within kPrimalCertificateTrigger times the tolerance, until it comes out above
+// kPrimalCertificateGiveUp times the repaired one. On image-spanning bands late in a solve it is
+// within 0.2-1.5x the repaired one (built-in 640x480 view 0 at iteration 280: 0.67 against 3.1
+// times the tolerance, which saves a stopping interval); on batches of small components it stayed
+// 10 to 2 000 times above it.
+constexpr double kPrimalCertificateTrigger = 4.0;
+constexpr double kPrimalCertificateGiveUp = 1.0;
 
 // Most stopping tests a batch passes without a repair of its dual after one that missed the
 // tolerance (see BandSolver::Advance).
@@ -379,7 +421,8 @@ struct BandSolver {
         }
     }
 
-    // Iterations of kinds[0, count) over all rows, split into the row chunks, with one fork and
+    // Iterations of kinds[0, count) over rows [chunks.front(), chunks.back()) (all rows, but for
+    // a local refinement), split into the row chunks, with one fork and
     // join for all of them (a fork and join costs about as much as an iteration of a 320x180
     // band). Row k's dual step reads ubar of rows k and k + 1 of the iteration before; its
     // primal step reads the duals of rows k - 1 and k of the same iteration. So a chunk can run
@@ -395,7 +438,12 @@ struct BandSolver {
     void IterateBlock(const std::vector<int>& chunks, const Kind* kinds, int count) {
         const int nc = static_cast<int>(chunks.size()) - 1;
         if (nc <= 1) {
-            for (int t = 0; t < count; ++t) AllRows<kData>(kinds[t]);
+            const int k0 = chunks.front(), k1 = chunks.back();
+            if (k0 == 0 && k1 == static_cast<int>(b.rows.size())) {
+                for (int t = 0; t < count; ++t) AllRows<kData>(kinds[t]);
+            } else {
+                for (int t = 0; t < count; ++t) Rows<kData>(kinds[t], k0, k1, k0, k1);
+            }
             return;
         }
         tbb::parallel_for(tbb::blocked_range<int>(0, nc, 1), [&](const tbb::blocked_range<int>& r) {
@@ -403,7 +451,7 @@ struct BandSolver {
                 const int a = chunks[c], e = chunks[c + 1];
                 for (int t = 1; t <= count; ++t) {
                     const int end = c + 1 < nc ? e - t + 1 : e;
-                    Rows<kData>(kinds[t - 1], c > 0 ? a + t - 1 : 0, end, c > 0 ? a + t : 0, end);
+                    Rows<kData>(kinds[t - 1], c > 0 ? a + t - 1 : a, end, c > 0 ? a + t : a, end);
                 }
             }
         });
@@ -422,11 +470,10 @@ struct BandSolver {
         }
     }
 
-    // Row boundaries of up to `parts` chunks of about equal work (nodes + pixels iterated), each
-    // at least two rows: {0, ..., rows}.
-    std::vector<int> Chunks(int parts) const {
+    // Per row: the nodes and pixels its spans iterate.
+    std::vector<int> RowWork() const {
         const int nr = static_cast<int>(b.rows.size());
-        std::vector<int> work(nr + 1, 0);
+        std::vector<int> work(nr, 0);
         for (int k = 0; k < nr; ++k) {
             int w = 0;
             for (int j = b.row_dual[k]; j < b.row_dual[k + 1]; ++j)
@@ -434,17 +481,104 @@ struct BandSolver {
             for (int j = b.row_primal[k]; j < b.row_primal[k + 1]; ++j) {
                 w += b.primal[j].i1 - b.primal[j].i0;
             }
-            work[k + 1] = work[k] + w;
+            work[k] = w;
         }
-        std::vector<int> chunks = {0};
+        return work;
+    }
+
+    // Row boundaries of up to `parts` chunks of rows [k0, k1) of about equal work, each at least
+    // two rows: {k0, ..., k1}.
+    static std::vector<int> Chunks(const std::vector<int>& work, int k0, int k1, int parts) {
+        std::vector<std::int64_t> cum(static_cast<std::size_t>(k1 - k0) + 1, 0);
+        for (int k = k0; k < k1; ++k) cum[k - k0 + 1] = cum[k - k0] + work[k];
+        std::vector<int> chunks = {k0};
         for (int c = 1; c < parts; ++c) {
-            const auto target = static_cast<int>(static_cast<std::int64_t>(work[nr]) * c / parts);
-            const int k =
-                static_cast<int>(std::lower_bound(work.begin(), work.end(), target) - work.begin());
-            if (k - chunks.back() >= 2 && nr - k >= 2) chunks.push_back(k);
+            const std::int64_t target = cum.back() * c / parts;
+            const int k = k0 + static_cast<int>(std::lower_bound(cum.begin(), cum.end(), target) -
+                                                cum.begin());
+            if (k - chunks.back() >= 2 && k1 - k >= 2) chunks.push_back(k);
         }
-        chunks.push_back(nr);
+        chunks.push_back(k1);
         return chunks;
+    }
+
+    // The iterations per fork and join that row chunks allow (see IterateBlock).
+    static int BlockFor(const std::vector<int>& chunks) {
+        int block = kBlockIterations;
+        for (std::size_t c = 0; c + 1 < chunks.size(); ++c)
+            block = std::min(block, (chunks[c + 1] - chunks[c]) / 2);
+        return std::max(block, 1);
+    }
+
+    // The channel planes of u and of a dual (PX, PY: channel c at c * n).
+    template <typename P>
+    __attribute__((always_inline)) inline void Planes(P* PX,
+                                                      P* PY,
+                                                      const float* __restrict (&uu)[C],
+                                                      P* __restrict (&px)[C],
+                                                      P* __restrict (&py)[C]) const {
+        for (int c = 0; c < C; ++c) {
+            uu[c] = b.u.data() + c * n;
+            px[c] = PX + c * n;
+            py[c] = PY + c * n;
+        }
+    }
+
+    // The dual the primal iterate defines: at each active node the maximiser of
+    // <grad u, p> - F*(p), p = g z / max(alpha, |z|) with z = grad u (the edges that exist),
+    // whose node terms in the gap are 0 (directional: p~ = g z~ / max(alpha, |z~|) with
+    // z~ = (g_x z_x, g_y z_y) / g, and p = (p~_x g_x, p~_y g_y) / g). Feasible (|p| <= g, the
+    // ellipse) up to rounding.
+    __attribute__((noinline)) VANTAGE_SIMD_CLONES void IterateDualSpans(
+        int j0, int j1, float alpha, float* PX, float* PY) const {
+        const float* __restrict rad = b.radius.data();
+        const float* __restrict wx = kDir ? b.wx.data() : nullptr;
+        const float* __restrict wy = kDir ? b.wy.data() : nullptr;
+        const float* __restrict sx = b.sx.data();
+        const float* __restrict sy = b.sy.data();
+        const float* __restrict uu[C];
+        float* __restrict px[C];
+        float* __restrict py[C];
+        Planes(PX, PY, uu, px, py);
+        for (int j = j0; j < j1; ++j) {
+            const dibr_internal::DualSpan sp = b.dual[j];
+            const int down = sp.down;
+            VANTAGE_IVDEP
+            for (int i = sp.i0; i < sp.i1; ++i) {
+                const float g = rad[i];
+                const bool ex = sx[i] > 0.f, ey = sy[i] > 0.f;
+                float ax = ex ? 1.f : 0.f, ay = ey ? 1.f : 0.f;  // g_x / g, g_y / g
+                if constexpr (kDir) {
+                    const float inv_g = 1.f / std::max(g, std::numeric_limits<float>::min());
+                    ax *= wx[i] * inv_g;
+                    ay *= wy[i] * inv_g;
+                }
+                float zx[C], zy[C];
+                float z2 = 0.f;
+                for (int c = 0; c < C; ++c) {
+                    zx[c] = (uu[c][i + 1] - uu[c][i]) * ax;
+                    zy[c] = (uu[c][i + down] - uu[c][i]) * ay;
+                    z2 += zx[c] * zx[c] + zy[c] * zy[c];
+                }
+                const float s =
+                    g / std::max(std::max(alpha, std::sqrt(z2)), std::numeric_limits<float>::min());
+                for (int c = 0; c < C; ++c) {
+                    px[c][i] = zx[c] * s * ax;
+                    py[c][i] = zy[c] * s * ay;
+                }
+            }
+        }
+    }
+    void PrimalIterateDual(float alpha, BatchRun* run) const {
+        if (!run->cert_ready) {  // nodes outside the spans hold 0 for the whole solve
+            run->cert_px.assign(b.px.size(), 0.f);
+            run->cert_py.assign(b.py.size(), 0.f);
+            run->cert_ready = true;
+        }
+        float* px = run->cert_px.data();
+        float* py = run->cert_py.data();
+        ForSpans(static_cast<int>(b.dual.size()), run->parallel,
+                 [&](int j0, int j1) { IterateDualSpans(j0, j1, alpha, px, py); });
     }
 
     // Fenchel-Young terms of F at the nodes of dual spans [j0, j1): F(z) = g h_alpha(|z|),
@@ -459,11 +593,7 @@ struct BandSolver {
         const float* __restrict uu[C];
         const float* __restrict px[C];
         const float* __restrict py[C];
-        for (int c = 0; c < C; ++c) {
-            uu[c] = b.u.data() + c * n;
-            px[c] = PX + c * n;
-            py[c] = PY + c * n;
-        }
+        Planes(PX, PY, uu, px, py);
         const float* __restrict sx = b.sx.data();
         const float* __restrict sy = b.sy.data();
         const float* __restrict rad = b.radius.data();
@@ -595,13 +725,14 @@ struct BandSolver {
         // weighted edge) already is where the step's clamp would put it.
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         run->parallel = b.size >= o.parallel_min_pixels;
-        run->chunks = Chunks(run->parallel ? tbb::this_task_arena::max_concurrency() : 1);
-        run->block = kBlockIterations;
-        for (std::size_t c = 0; c + 1 < run->chunks.size(); ++c)
-            run->block = std::min(run->block, (run->chunks[c + 1] - run->chunks[c]) / 2);
-        run->block = std::max(run->block, 1);
+        run->row_work = RowWork();
+        run->chunks = Chunks(run->row_work, 0, static_cast<int>(b.rows.size()),
+                             run->parallel ? tbb::this_task_arena::max_concurrency() : 1);
+        run->block = BlockFor(run->chunks);
         run->repair.prepared = false;
         run->repair_skips = 0;
+        run->cert_ready = false;
+        run->primal_certificate = true;
     }
 
     // Runs the iterations up to and including iteration `last` (or max_iterations), taking
@@ -650,6 +781,7 @@ struct BandSolver {
                                      ? *std::max_element(b.span_change.begin(), b.span_change.end())
                                      : 0.f;
             Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap);
+            run->row_gap_taken = false;
             const double tol = o.gap_tolerance * st.energy;
             st.converged = (o.gap_tolerance > 0.f && st.gap <= tol) || change < o.change_tolerance;
             if (st.converged) return;
@@ -672,6 +804,27 @@ struct BandSolver {
                 st.gap = std::min(st.gap, gap);
                 st.converged = st.gap <= tol;
                 if (st.converged) return;
+                // A third certificate near the tolerance: the dual the primal iterate defines,
+                // repaired alike; given up for the solve once it is far above the second.
+                if (run->primal_certificate && gap <= kPrimalCertificateTrigger * tol) {
+                    TakeRowGaps(run);  // the repaired dual's, for RefineHotRows
+                    PrimalIterateDual(o.huber_alpha, run);
+                    std::swap(b.px, run->cert_px);
+                    std::swap(b.py, run->cert_py);
+                    dibr_internal::RepairDual(&b, &run->repair);
+                    double primal_gap = 0;
+                    Gap(run->parallel, data, o.huber_alpha, &energy, &primal_gap);
+                    std::swap(b.px, run->cert_px);
+                    std::swap(b.py, run->cert_py);
+                    run->primal_certificate = primal_gap <= kPrimalCertificateGiveUp * gap;
+                    gap = std::min(gap, primal_gap);
+                    st.gap = std::min(st.gap, gap);
+                    st.converged = st.gap <= tol;
+                    if (st.converged) {
+                        st.primal_certified = st.gap == primal_gap;
+                        return;
+                    }
+                }
                 for (double r = gap / tol; r >= 4.0 && run->repair_skips < kMaxRepairSkips;
                      r /= 4.0) {
                     ++run->repair_skips;
@@ -679,6 +832,10 @@ struct BandSolver {
             }
             FinishPreparing(run);  // before the steps change
             if (adapt) AdaptSteps(o, run);
+            if (o.hot_row_iterations > 0 && o.gap_tolerance > 0.f && !last_test &&
+                st.gap <= kHotRowTrigger * tol) {
+                RefineHotRows(o, data, run);
+            }
             // Approaching the trigger: the repair's graph is built beside the next iterations
             // (they read what it reads and write none of it).
             if (!run->repair.prepared && o.gap_tolerance > 0.f && o.dual_repair_trigger > 0.f &&
@@ -686,6 +843,146 @@ struct BandSolver {
                 StartPreparing(run);
             }
         }
+    }
+
+    // Local refinement: the rows that hold most of the gap's terms at the last gap taken (the
+    // repaired dual's, when it was taken) iterate o.hot_row_iterations times on their own, the
+    // rest of the band held (its u and p are the boundary data of the rows refined: the steps of
+    // a row read only its neighbour rows). Rows are chosen by decreasing gap until they hold
+    // kHotRowShare of it, widened by kHotRowMargin rows, and refined only if they are at most
+    // kHotRowMaxWork of the band's work. Each run of rows restarts from its (u, p) (ubar = u on
+    // it and the row below, whose ubar its dual steps read) and ends on a plain step, then
+    // restarts again, so the band's next iteration takes a feasible pair. The choice is made on
+    // sums in row order and the refinement's chunks split rows as the sweep's: results do not
+    // depend on the thread count.
+    void RefineHotRows(const TvInpaintOptions& o, bool data, BatchRun* run) {
+        const int nr = static_cast<int>(b.rows.size());
+        if (!run->row_gap_taken) TakeRowGaps(run);
+        run->row_gap_taken = false;
+        const std::vector<double>& gap = run->row_gap;
+        double total = 0.0;
+        std::int64_t all_work = 0;
+        for (int k = 0; k < nr; ++k) {
+            total += gap[k];
+            all_work += run->row_work[k];
+        }
+        if (!(total > 0.0)) return;
+        std::vector<int>& order = run->row_order;
+        order.resize(nr);
+        std::iota(order.begin(), order.end(), 0);
+        std::sort(order.begin(), order.end(),
+                  [&](int a, int c) { return gap[a] > gap[c] || (gap[a] == gap[c] && a < c); });
+        std::vector<std::uint8_t>& hot = run->row_hot;
+        hot.assign(nr, 0);
+        double held = 0.0;
+        for (const int k : order) {
+            if (held >= kHotRowShare * total) break;
+            held += gap[k];
+            for (int d = std::max(0, k - kHotRowMargin); d <= std::min(nr - 1, k + kHotRowMargin);
+                 ++d) {
+                hot[d] = 1;
+            }
+        }
+        std::int64_t work = 0;
+        for (int k = 0; k < nr; ++k) work += hot[k] ? run->row_work[k] : 0;
+        if (static_cast<double>(work) > kHotRowMaxWork * static_cast<double>(all_work)) return;
+
+        const int iterations = o.hot_row_iterations;
+        const bool relaxed = rho_ != 1.f;
+        std::vector<std::pair<int, int>>& ranges = run->hot_ranges;
+        ranges.clear();
+        for (int ka = 0; ka < nr;) {
+            if (!hot[ka]) {
+                ++ka;
+                continue;
+            }
+            int kb = ka;
+            while (kb < nr && hot[kb]) ++kb;
+            ranges.emplace_back(ka, kb);
+            ka = kb;
+        }
+        // Runs of rows are independent (a held row lies between two): several run in parallel,
+        // each on one thread; one alone is split into the sweep's chunks when it is long enough
+        // for blocks of kBlockIterations (shorter ones joined too often for their work).
+        const int parts = run->parallel ? static_cast<int>(run->chunks.size()) - 1 : 1;
+        const auto refine = [&](int ka, int kb, int range_parts) {
+            const int reset_end = std::min(kb + 1, nr);
+            ResetExtrapolation(ka, reset_end);
+            const std::vector<int> chunks = Chunks(run->row_work, ka, kb, range_parts);
+            const int block = BlockFor(chunks);
+            Kind kinds[kBlockIterations];
+            // Iteration t of 1..iterations; the steps next to its start and end are plain (a
+            // step's primal half and the next iteration's dual half share their relaxation).
+            for (int t = 1; t <= iterations;) {
+                const int count = std::min(block, iterations - t + 1);
+                for (int q = 0; q < count; ++q) {
+                    const int k = t + q;
+                    kinds[q].relax_dual = relaxed && k > 1 && k < iterations;
+                    kinds[q].relax_primal = relaxed && k + 1 < iterations;
+                    kinds[q].change = false;
+                }
+                if (data) {
+                    IterateBlock<true>(chunks, kinds, count);
+                } else {
+                    IterateBlock<false>(chunks, kinds, count);
+                }
+                t += count;
+            }
+            ResetExtrapolation(ka, reset_end);
+        };
+        if (parts > 1 && ranges.size() > 1) {
+            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ranges.size(), 1),
+                              [&](const tbb::blocked_range<std::size_t>& r) {
+                                  for (std::size_t j = r.begin(); j != r.end(); ++j)
+                                      refine(ranges[j].first, ranges[j].second, 1);
+                              });
+        } else {
+            for (const auto& [ka, kb] : ranges)
+                refine(ka, kb, kb - ka >= kHotRowMinSplitRows ? parts : 1);
+        }
+        std::int64_t variables = 0;
+        for (const auto& [ka, kb] : ranges) variables += CountVariables(ka, kb);
+        ++run->st.hot_passes;
+        run->st.hot_pixel_iterations += variables * iterations;
+    }
+
+    // The gap's terms per band row, from the last gap taken.
+    void TakeRowGaps(BatchRun* run) const {
+        const int nr = static_cast<int>(b.rows.size());
+        std::vector<double>& gap = run->row_gap;
+        gap.assign(nr, 0.0);
+        for (int k = 0; k < nr; ++k) {
+            for (int j = b.row_dual[k]; j < b.row_dual[k + 1]; ++j) gap[k] += b.dual_gap[j];
+            for (int j = b.row_primal[k]; j < b.row_primal[k + 1]; ++j) gap[k] += b.primal_gap[j];
+        }
+        run->row_gap_taken = true;
+    }
+
+    // ubar = u on band rows [k0, k1) (a restart of their extrapolation).
+    void ResetExtrapolation(int k0, int k1) {
+        for (int k = k0; k < k1; ++k) {
+            for (int pc = b.rows[k].piece_begin; pc < b.rows[k].piece_end; ++pc) {
+                const dibr_internal::RowPiece& piece = b.pieces[pc];
+                for (int c = 0; c < C; ++c) {
+                    const float* u = b.u.data() + c * n + piece.base;
+                    std::copy(u + piece.x0, u + piece.x1,
+                              b.ubar.data() + c * n + piece.base + piece.x0);
+                }
+            }
+        }
+    }
+
+    // Variables stored in band rows [k0, k1).
+    std::int64_t CountVariables(int k0, int k1) const {
+        std::int64_t count = 0;
+        for (int k = k0; k < k1; ++k) {
+            for (int pc = b.rows[k].piece_begin; pc < b.rows[k].piece_end; ++pc) {
+                const dibr_internal::RowPiece& piece = b.pieces[pc];
+                const std::uint8_t* var = b.var.data() + piece.base;
+                count += std::count(var + piece.x0, var + piece.x1, std::uint8_t{1});
+            }
+        }
+        return count;
     }
 
     // Builds the repair's graph in a task of its own (a thread that waits for the iterations'
@@ -1344,6 +1641,9 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
             res.converged = res.converged && st.converged;
             res.exact_components += st.exact;
             res.step_growth = std::max(res.step_growth, st.step_growth);
+            res.hot_row_passes += st.hot_passes;
+            res.primal_certified += st.primal_certified ? 1 : 0;
+            res.pixel_iterations += st.hot_pixel_iterations;
             res.variable_pixels += st.variables;
             res.band_pixels += st.stored;
         }

@@ -80,10 +80,20 @@ struct TvInpaintOptions {
     float dual_repair_trigger = 10.f;    // a stopping test whose gap is within this factor of
                                          // the tolerance also takes the gap at a repaired dual
                                          // (its divergence at the unknowns routed to the known
-                                         // pixels) and keeps the smaller, >= 0 (0 = off). On the
+                                         // pixels; within 4x, also at the dual the primal
+                                         // iterate defines, repaired alike) and keeps the
+                                         // smallest, >= 0 (0 = off). On the
                                          // eight `vantage bench restore` cases it took the
                                          // iterations to the 1e-3 gap from 360 to 240 (320x180)
                                          // and from 700 to 520 (640x480)
+    int hot_row_iterations = 100;        // local refinement: at a stopping test whose gap is within
+                                         // 30x the tolerance and missed it, the rows holding 90% of
+    // the gap's terms (and 4 rows on either side) run this many
+    // iterations on their own, the rest of the band held, if they
+    // are at most 35% of the band's work; then the band goes on.
+    // A slow spot (a cut along a weak colour edge) no longer
+    // holds up the whole band: built-in 640x480 view 1 reached
+    // the 1e-3 gap in 220 iterations instead of 380, >= 0 (0 = off)
     float relaxation = 1.9f;        // over-relaxation rho of the primal-dual step, in (0, 2): each
                                     // step moves (u, p) rho times the plain Chambolle-Pock step
                                     // (Condat 2013, Alg. 3.1); 1 = plain. The steps next to a
@@ -123,7 +133,8 @@ struct TvInpaintResult {
     cv::Mat image;                      // CV_32FC(C): the input with the holes (and E) filled
     int iterations = 0;                 // largest iteration count over the components
     std::int64_t pixel_iterations = 0;  // sum over components of iterations x variables
-                                        // (coarser levels of kCoarseToFine included)
+                                        // (coarser levels of kCoarseToFine and the variables of
+                                        // local refinements included)
     double energy = 0;                  // primal energy of the band
     double gap = 0;                     // primal-dual gap (>= 0; 0 for components solved exactly)
     double relative_gap = 0;            // gap / energy (0 when energy is 0)
@@ -131,6 +142,9 @@ struct TvInpaintResult {
                                         // component met a stopping tolerance (or was exact)
     int components = 0;                 // connected components of unknown pixels
     int exact_components = 0;          // of those, solved without iterating (constant or one pixel)
+    int hot_row_passes = 0;            // local refinements run (hot_row_iterations)
+    int primal_certified = 0;          // batches whose gap was met at the dual their primal
+                                       // iterate defines (see dual_repair_trigger)
     float step_growth = 1.f;           // largest factor by which the adaptive steps raised a
                                        // component's primal / dual step ratio (1: never)
     std::int64_t hole_pixels = 0;      // unknown pixels

@@ -17,7 +17,9 @@
 /// grown over the edges of large g first (it depends on the weights only: built once a solve).
 ///
 /// The repaired dual is another feasible p: the gap taken at it is another upper bound of the
-/// same P(u) - min P, and the smaller of the two is the certificate.
+/// same P(u) - min P, and the smaller of the two is the certificate. The solver also repairs the
+/// dual its primal iterate defines (p = g grad u / max(alpha, |grad u|)) and takes the smallest.
+/// RepairDual works on whatever band->px and band->py hold.
 
 #include <cstdint>
 #include <vector>

@@ -169,6 +169,15 @@ TEST(Cli, RestoreStepAdaptRatioFlagReachesTheSolverAndIsRangeChecked) {
     for (const auto& f : fixed["frames"]) EXPECT_EQ(f["step_growth"].get<float>(), 1.f);
 }
 
+TEST(Cli, RestoreHotRowIterationsFlagReachesTheSolverAndIsRangeChecked) {
+    const nlohmann::json off = ExpectRestoreFlag(
+        "--hot-row-iterations", "0", "hot_row_iterations", 0.f,
+        static_cast<float>(TvInpaintOptions().hot_row_iterations), {"-1", "many", "2.5"});
+    ASSERT_FALSE(off.is_null());
+    ASSERT_FALSE(off["frames"].empty());
+    for (const auto& f : off["frames"]) EXPECT_EQ(f["hot_row_passes"].get<int>(), 0);
+}
+
 TEST(Cli, RestoreDualRepairTriggerFlagReachesTheSolverAndIsRangeChecked) {
     ExpectRestoreFlag("--dual-repair-trigger", "0", "dual_repair_trigger", 0.f,
                       TvInpaintOptions().dual_repair_trigger, {"-1", "many"});

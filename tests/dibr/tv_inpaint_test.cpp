@@ -1348,6 +1348,7 @@ TEST(TvInpaint, TheRepairedDualChangesNoIterateAndBoundsTheEnergyError) {
             TvInpaintOptions o = Tight(pr.alpha);
             o.lambda = pr.lambda;
             o.gap_tolerance = 1e-9f;
+            o.hot_row_iterations = 0;  // its trigger reads the certificate
             for (const int iterations : {40, 120}) {
                 o.max_iterations = iterations;
                 o.dual_repair_trigger = 0.f;
@@ -1368,6 +1369,111 @@ TEST(TvInpaint, TheRepairedDualChangesNoIterateAndBoundsTheEnergyError) {
             }
         }
     }
+}
+
+// Local refinement (hot_row_iterations): one component made of thin dropouts across the whole
+// image, which converge within a few dozen iterations, and a blob across a weak vertical colour
+// edge, where the cut converges slowly. Late in the solve the gap sits in the blob's rows; with
+// the refinement those rows iterate on their own, and the band meets the gap sooner. Either way
+// the certificate bounds the energy error against the oracle, and the thread count changes
+// nothing.
+struct WeakEdgeProblem {
+    cv::Mat1f f, g;
+    cv::Mat1b known;
+    testing::ReferenceTvProblem pr;
+    WeakEdgeProblem() {
+        const int W = 96, H = 100;
+        f.create(H, W);
+        for (int y = 0; y < H; ++y) {
+            for (int x = 0; x < W; ++x) f(y, x) = (x < W / 2 ? 1.f : 3.f) + 0.004f * y + 0.002f * x;
+        }
+        g = cv::Mat1f(H, W, 1.f);
+        g.col(W / 2 - 1) = 0.05f;  // the weak edge: differences from column 47 to 48
+        cv::Mat1b hole = cv::Mat1b::zeros(H, W);
+        for (int y = 4; y <= 60; y += 8) hole(cv::Rect(3, y, W - 6, 2)) = 255;
+        hole(cv::Rect(3, 4, 2, 80)) = 255;
+        hole(cv::Rect(3, 80, W / 2, 2)) = 255;
+        cv::ellipse(hole, {W / 2, 82}, {12, 9}, 0, 0, 360, 255, -1);
+        known = hole == 0;
+        pr.f = {f};
+        pr.known = known;
+        pr.g = g;
+        pr.alpha = 0.02f;
+    }
+};
+
+// The third certificate, the dual the primal iterate defines (repaired): where a batch stops on
+// it, the reported gap still bounds the energy error against the oracle's minimiser. (Found by
+// scanning seeds: in these two random problems a batch meets the tolerance on it.)
+TEST(TvInpaint, ThePrimalIteratesDualBoundsTheEnergyErrorWhereItCertifies) {
+    for (const auto& [seed, tol] : {std::pair<unsigned, float>{24, 1e-3f}, {23, 3e-4f}}) {
+        SCOPED_TRACE("seed " + std::to_string(seed));
+        std::mt19937 rng(seed);
+        const cv::Mat1f f = RandomImage(120, 90, &rng);
+        const cv::Mat1b hole = RandomHoles(120, 90, &rng, 30);
+        cv::Mat1f g(f.size());
+        std::uniform_real_distribution<float> ug(0.f, 1.f);
+        for (float& v : g) v = ug(rng);
+        TvInpaintOptions o;
+        o.huber_alpha = 0.02f;
+        o.gap_tolerance = tol;
+        o.max_iterations = 5000;
+        const TvInpaintResult r = TvInpainter(o).Inpaint(f, hole == 0, g);
+        ASSERT_TRUE(r.converged);
+        EXPECT_GT(r.primal_certified, 0);
+        testing::ReferenceTvProblem pr;
+        pr.f = {f};
+        pr.known = hole == 0;
+        pr.g = g;
+        pr.alpha = o.huber_alpha;
+        // E(ref) >= min E (the errors agree to four digits with a 20 000-iteration oracle).
+        const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(pr, 4000, 0.35f, 0.35f);
+        const double min_energy = ImageEnergy(ref, g, pr.alpha);
+        const double error = ImageEnergy({cv::Mat1f(r.image)}, g, pr.alpha) - min_energy;
+        std::printf("seed %u: %d iterations, gap %.3e, energy error %.3e\n", seed, r.iterations,
+                    r.gap, error);
+        EXPECT_LE(error, r.gap + 1e-7 * min_energy);
+    }
+}
+
+TEST(TvInpaint, HotRowRefinementMeetsTheGapSoonerAndStaysCertified) {
+    const WeakEdgeProblem p;
+    const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(p.pr, 20000, 0.35f, 0.35f);
+    const double min_energy = ImageEnergy(ref, p.g, p.pr.alpha);
+    TvInpaintOptions o;
+    o.huber_alpha = p.pr.alpha;
+    o.max_iterations = 20000;
+    o.gap_tolerance = 1e-4f;
+    o.parallel_min_pixels = 64;  // span-parallel loops, chunked refinement
+    TvInpaintResult on, off;
+    {
+        o.hot_row_iterations = 0;
+        off = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+        o.hot_row_iterations = TvInpaintOptions().hot_row_iterations;
+        on = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+    }
+    std::printf("off: %d iterations, gap %.3e, passes %d; on: %d iterations, gap %.3e, passes %d\n",
+                off.iterations, off.gap, off.hot_row_passes, on.iterations, on.gap,
+                on.hot_row_passes);
+    for (const TvInpaintResult* r : {&off, &on}) {
+        ASSERT_TRUE(r->converged);
+        std::vector<cv::Mat1f> out = {cv::Mat1f(r->image)};
+        const double error = ImageEnergy(out, p.g, p.pr.alpha) - min_energy;
+        std::printf("energy error %.3e, gap %.3e, max |u - u*| %.3e\n", error, r->gap,
+                    MaxAbsDiff(out[0], ref[0]));
+        EXPECT_LE(error, r->gap + 1e-6 * min_energy);
+    }
+    EXPECT_EQ(off.hot_row_passes, 0);
+    EXPECT_GT(on.hot_row_passes, 0);
+    EXPECT_LT(on.iterations, off.iterations);
+    TvInpaintResult one;
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+        one = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+    }
+    EXPECT_EQ(MaxAbsDiff(one.image, on.image), 0.0);
+    EXPECT_EQ(one.iterations, on.iterations);
+    EXPECT_EQ(one.gap, on.gap);
 }
 
 // The coarse-to-fine warm start keeps results independent of the thread count.
