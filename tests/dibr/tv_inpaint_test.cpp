@@ -1432,7 +1432,7 @@ TEST(TvInpaint, ThePrimalIteratesDualBoundsTheEnergyErrorWhereItCertifies) {
         const double error = ImageEnergy({cv::Mat1f(r.image)}, g, pr.alpha) - min_energy;
         std::printf("seed %u: %d iterations, gap %.3e, energy error %.3e\n", seed, r.iterations,
                     r.gap, error);
-        EXPECT_LE(error, r.gap + 1e-7 * min_energy);
+        EXPECT_LE(error, r.gap + 1e-8 * min_energy);  // (float rounding of the gap's sums)
     }
 }
 
@@ -1459,9 +1459,9 @@ TEST(TvInpaint, HotRowRefinementMeetsTheGapSoonerAndStaysCertified) {
         ASSERT_TRUE(r->converged);
         std::vector<cv::Mat1f> out = {cv::Mat1f(r->image)};
         const double error = ImageEnergy(out, p.g, p.pr.alpha) - min_energy;
-        std::printf("energy error %.3e, gap %.3e, max |u - u*| %.3e\n", error, r->gap,
-                    MaxAbsDiff(out[0], ref[0]));
-        EXPECT_LE(error, r->gap + 1e-6 * min_energy);
+        std::printf("energy error %.3e, gap %.3e, energy %.4e, max |u - u*| %.3e\n", error, r->gap,
+                    min_energy, MaxAbsDiff(out[0], ref[0]));
+        EXPECT_LE(error, r->gap + 1e-8 * min_energy);  // (float rounding of the gap's sums)
     }
     EXPECT_EQ(off.hot_row_passes, 0);
     EXPECT_GT(on.hot_row_passes, 0);
