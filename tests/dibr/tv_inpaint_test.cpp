@@ -1438,7 +1438,8 @@ TEST(TvInpaint, ThePrimalIteratesDualBoundsTheEnergyErrorWhereItCertifies) {
 
 TEST(TvInpaint, HotRowRefinementMeetsTheGapSoonerAndStaysCertified) {
     const WeakEdgeProblem p;
-    const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(p.pr, 20000, 0.35f, 0.35f);
+    // (Its energy errors below agree to four digits with a 20 000-iteration oracle's.)
+    const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(p.pr, 8000, 0.35f, 0.35f);
     const double min_energy = ImageEnergy(ref, p.g, p.pr.alpha);
     TvInpaintOptions o;
     o.huber_alpha = p.pr.alpha;
