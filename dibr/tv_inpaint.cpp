@@ -185,8 +185,9 @@ constexpr int kHotRowMinSplitRows = 4 * kBlockIterations;
 // repaired gap is within kPrimalCertificateTrigger times the tolerance, until it comes out above
 // kPrimalCertificateGiveUp times the repaired one. On image-spanning bands late in a solve it is
 // within 0.2-1.5x the repaired one (built-in 640x480 view 0 at iteration 280: 0.67 against 3.1
-// times the tolerance, which saves a stopping interval); on batches of small components it stayed
-// 10 to 2 000 times above it.
+// times the tolerance, which saves a stopping interval; view 1 1.2x at its first, and giving up
+// only at 4x took it at each later test there, to no use); on batches of small components it
+// stayed 10 to 2 000 times above it.
 constexpr double kPrimalCertificateTrigger = 4.0;
 constexpr double kPrimalCertificateGiveUp = 1.0;
 
@@ -805,7 +806,7 @@ struct BandSolver {
                 st.converged = st.gap <= tol;
                 if (st.converged) return;
                 // A third certificate near the tolerance: the dual the primal iterate defines,
-                // repaired alike; given up for the solve once it is far above the second.
+                // repaired alike; given up for the solve once it comes out above the second.
                 if (run->primal_certificate && gap <= kPrimalCertificateTrigger * tol) {
                     TakeRowGaps(run);  // the repaired dual's, for RefineHotRows
                     PrimalIterateDual(o.huber_alpha, run);
