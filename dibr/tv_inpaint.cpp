@@ -160,6 +160,15 @@ struct BatchRun {
 // Iterations a band's row chunks run between two joins (at most; see IterateBlock).
 constexpr int kBlockIterations = 10;
 
+// A parallel band's sweep has a chunk of rows per thread, and more when the band is large: a
+// chunk iterates a block on its own, so chunks of at most about kSweepChunkPixels stored pixels
+// (all the step's arrays about 0.6 MB) stay in a core's cache for the block. Built-in 640x480
+// (66 000 stored pixels: 6 chunks instead of 2), old and new binaries alternated, three rounds:
+// 1 thread 22.4 -> 21.4 ms (view 0) and 21.1 -> 20.2 ms (view 1); 2 threads unchanged within
+// 1% (measured, not explained), `vantage bench dibr` unchanged. 320x180 (21 000) keeps its 2
+// chunks: 6 were 5% slower there on 2 threads. Chunks do not change the result (IterateBlock).
+constexpr int kSweepChunkPixels = 12288;
+
 // Most a component's step ratio grows at one stopping test, and the least growth worth a pass
 // over its steps (see BandSolver::AdaptSteps). Smaller growths skipped: the same iteration
 // counts on the `bench restore` cases within 10%, and 320x180 view 0 0.07 ms faster on 2 threads
@@ -727,8 +736,10 @@ struct BandSolver {
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         run->parallel = b.size >= o.parallel_min_pixels;
         run->row_work = RowWork();
-        run->chunks = Chunks(run->row_work, 0, static_cast<int>(b.rows.size()),
-                             run->parallel ? tbb::this_task_arena::max_concurrency() : 1);
+        const int parts = std::max(tbb::this_task_arena::max_concurrency(),
+                                   (b.size + kSweepChunkPixels - 1) / kSweepChunkPixels);
+        run->chunks =
+            Chunks(run->row_work, 0, static_cast<int>(b.rows.size()), run->parallel ? parts : 1);
         run->block = BlockFor(run->chunks);
         run->repair.prepared = false;
         run->repair_skips = 0;
