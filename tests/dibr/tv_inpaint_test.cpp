@@ -993,16 +993,19 @@ TEST(TvInpaint, OneAndTwoThreadsIdentical) {
     EXPECT_EQ(r1.iterations, r2.iterations);
 }
 
-// A large band iterates over its rows split into as many chunks as the arena has threads, each
-// chunk running several iterations between joins and the rows around the seams finished after
-// them: any split, or none, gives the sequential sweep's result bit for bit, also with the change
-// test, the data term and stopping tests that cut the blocks of iterations short.
+// A large band iterates over its rows split into as many chunks as the arena has threads (more
+// for a band of more than kSweepChunkPixels stored pixels), each chunk running several
+// iterations between joins and the rows around the seams finished after them: any split, or
+// none, gives the sequential sweep's result bit for bit, also with the change test, the data
+// term and stopping tests that cut the blocks of iterations short.
 TEST(TvInpaint, RowChunksOfTheSweepDoNotChangeTheResult) {
     // Many components in batches, and one component of 24 rows: 7 chunks of it hold 3 or 4
-    // rows, fewer than a block of iterations needs, so its blocks shrink to fit them.
-    RandomProblem many(96, 80, 25, 21), tall(120, 26, 0, 5);
+    // rows, fewer than a block of iterations needs, so its blocks shrink to fit them. And one
+    // of 30 800 variables, whose band has 3 chunks even on one thread.
+    RandomProblem many(96, 80, 25, 21), tall(120, 26, 0, 5), wide(300, 120, 0, 8);
     tall.known(cv::Rect(20, 1, 80, 24)) = 0;
-    for (const RandomProblem* pp : {&many, &tall}) {
+    wide.known(cv::Rect(10, 5, 280, 110)) = 0;
+    for (const RandomProblem* pp : {&many, &tall, &wide}) {
         const RandomProblem& p = *pp;
         for (const float lambda : {0.f, 5.f}) {
             for (const int check_every : {20, 7}) {
