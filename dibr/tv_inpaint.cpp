@@ -914,9 +914,10 @@ struct BandSolver {
             ka = kb;
         }
         // Runs of rows are independent (a held row lies between two): several run in parallel,
-        // each on one thread; one alone is split into the sweep's chunks when it is long enough
-        // for blocks of kBlockIterations (shorter ones joined too often for their work).
-        const int parts = run->parallel ? static_cast<int>(run->chunks.size()) - 1 : 1;
+        // each on one thread; one alone is split into a chunk per thread when it is long enough
+        // for blocks of kBlockIterations (shorter ones joined too often for their work; the
+        // sweep's finer chunks of a large band would shorten its blocks too).
+        const int parts = run->parallel ? tbb::this_task_arena::max_concurrency() : 1;
         const auto refine = [&](int ka, int kb, int range_parts) {
             const int reset_end = std::min(kb + 1, nr);
             ResetExtrapolation(ka, reset_end);
