@@ -7,10 +7,12 @@
 #include <tbb/task_group.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cfloat>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <type_traits>
@@ -165,8 +167,10 @@ constexpr int kBlockIterations = 10;
 // (all the step's arrays about 0.6 MB) stay in a core's cache for the block. Built-in 640x480
 // (66 000 stored pixels: 6 chunks instead of 2), old and new binaries alternated, three rounds:
 // 1 thread 22.4 -> 21.4 ms (view 0) and 21.1 -> 20.2 ms (view 1); 2 threads unchanged within
-// 1% (measured, not explained), `vantage bench dibr` unchanged. 320x180 (21 000) keeps its 2
-// chunks: 6 were 5% slower there on 2 threads. Chunks do not change the result (IterateBlock).
+// 1%, `vantage bench dibr` unchanged: TBB then handed each chunk to whichever thread came first,
+// so its arrays left the cache they were kept in (IterateBlock now keeps a chunk on its thread).
+// 320x180 (21 000) keeps its 2 chunks: 6 were 5% slower there on 2 threads. Chunks do not
+// change the result (IterateBlock). Their number is a multiple of the threads (see Start).
 constexpr int kSweepChunkPixels = 12288;
 
 // Most a component's step ratio grows at one stopping test, and the least growth worth a pass
@@ -253,6 +257,46 @@ __attribute__((always_inline)) inline void ForLanes(int i0, int i1, F&& terms) {
         for (int k = 0; k < kLanes; ++k) terms(i + k, k);
     }
     for (; i < i1; ++i) terms(i, 0);
+}
+
+// The chunks [0, n) of a block split into consecutive home runs of w workers: Take(k) gives
+// worker k the next chunk of its own run, and once that is empty the last chunk of the run with
+// the most left (-1 when none is left). Thread-safe.
+class ChunkRuns {
+   public:
+    ChunkRuns(int n, int w) : next_(w), end_(w) {
+        for (int k = 0; k < w; ++k) {
+            next_[k] = static_cast<int>(std::int64_t{n} * k / w);
+            end_[k] = static_cast<int>(std::int64_t{n} * (k + 1) / w);
+        }
+    }
+    int Take(int k) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (next_[k] < end_[k]) return next_[k]++;
+        int most = -1;
+        for (int j = 0; j < static_cast<int>(next_.size()); ++j) {
+            if (end_[j] > next_[j] && (most < 0 || end_[j] - next_[j] > end_[most] - next_[most]))
+                most = j;
+        }
+        return most < 0 ? -1 : --end_[most];
+    }
+
+   private:
+    std::mutex mutex_;
+    std::vector<int> next_, end_;
+};
+
+// Calls f(c) once for every chunk c of [0, n), in one parallel loop of a worker per thread
+// (at most n), each taking its chunks from ChunkRuns.
+template <typename F>
+void ForHomeRuns(int n, F&& f) {
+    const int nw = std::min(n, std::max(1, tbb::this_task_arena::max_concurrency()));
+    ChunkRuns runs(n, nw);
+    tbb::parallel_for(tbb::blocked_range<int>(0, nw, 1), [&](const tbb::blocked_range<int>& r) {
+        for (int w = r.begin(); w != r.end(); ++w) {
+            for (int c; (c = runs.Take(w)) >= 0;) f(c);
+        }
+    });
 }
 
 // Chambolle-Pock 2011, Alg. 1 (theta = 1), over-relaxed (Condat 2013, Alg. 3.1), on one band,
@@ -432,18 +476,31 @@ struct BandSolver {
     }
 
     // Iterations of kinds[0, count) over rows [chunks.front(), chunks.back()) (all rows, but for
-    // a local refinement), split into the row chunks, with one fork and
-    // join for all of them (a fork and join costs about as much as an iteration of a 320x180
-    // band). Row k's dual step reads ubar of rows k and k + 1 of the iteration before; its
-    // primal step reads the duals of rows k - 1 and k of the same iteration. So a chunk can run
-    // `count` iterations on its own over a region that loses a row at each inner edge per
-    // iteration (a trapezoid: at iteration t, rows [a + t, e - t + 1) for the primal, one row
-    // more above for the dual), reading and writing no row another chunk writes meanwhile.
-    // What is left, a triangle around each seam s (at iteration t, dual rows [s - t + 1,
-    // s + t - 1) and primal rows [s - t + 1, s + t)), follows once all chunks are done; the
-    // triangles of different seams are disjoint. Every step of every row is taken once, with
-    // the values of the sequential sweep: the result does not depend on the split. Requires
-    // count <= the smallest chunk's rows / 2.
+    // a local refinement), split into the row chunks, with one fork and join for all of them (a
+    // fork and join costs about as much as an iteration of a 320x180 band). Row k's dual step
+    // reads ubar of rows k and k + 1 of the iteration before; its primal step reads the duals
+    // of rows k - 1 and k of the same iteration. So a chunk can run `count` iterations on its
+    // own over a region that loses a row at each inner edge per iteration (a trapezoid: at
+    // iteration t, rows [a + t, e - t + 1) for the primal, one row more above for the dual),
+    // reading and writing no row another chunk writes meanwhile. What is left, a triangle
+    // around each seam s (at iteration t, dual rows [s - t + 1, s + t - 1) and primal rows
+    // [s - t + 1, s + t)), follows once the chunks on both sides are done, on the thread that
+    // finishes the second of them; the triangles of different seams are disjoint and read no
+    // row a chunk writes. Every step of every row is taken once, with the values of the
+    // sequential sweep: the result does not depend on the split, nor on which thread takes
+    // what. Requires count <= the smallest chunk's rows / 2.
+    //
+    // Each thread has a home run of consecutive chunks, taken in order, and then takes the
+    // last chunks of the run with the most left, so the same thread sweeps the same rows from
+    // block to block (they stay in its core's cache) while a late or slow thread still has its
+    // share taken over. TBB's own split gave the chunks to whichever thread came first, so a
+    // chunk's arrays moved between the cores' caches: 17% of the threads' time in a block was
+    // idle at 640x480. Built-in cases on 2 threads, medians of five rounds with the old binary
+    // alternated (`vantage bench restore --only builtin --runs 9`, a busy machine): 640x480
+    // view 0 13.72 -> 12.65 ms, view 1 14.22 -> 13.47 ms (the chunk count rounded to a
+    // multiple of the threads alone, see Start: 13.70 and 13.95 ms); 320x180 (2 chunks)
+    // unchanged. Iterations per 10 on the image-spanning band of 640x480 view 0 (no other
+    // work beside it): 24 -> 22.6 us.
     template <bool kData>
     void IterateBlock(const std::vector<int>& chunks, const Kind* kinds, int count) {
         const int nc = static_cast<int>(chunks.size()) - 1;
@@ -456,28 +513,29 @@ struct BandSolver {
             }
             return;
         }
-        tbb::parallel_for(tbb::blocked_range<int>(0, nc, 1), [&](const tbb::blocked_range<int>& r) {
-            for (int c = r.begin(); c != r.end(); ++c) {
-                const int a = chunks[c], e = chunks[c + 1];
-                for (int t = 1; t <= count; ++t) {
-                    const int end = c + 1 < nc ? e - t + 1 : e;
-                    Rows<kData>(kinds[t - 1], c > 0 ? a + t - 1 : a, end, c > 0 ? a + t : a, end);
-                }
+        const auto chunk = [&](int c) {
+            const int a = chunks[c], e = chunks[c + 1];
+            for (int t = 1; t <= count; ++t) {
+                const int end = c + 1 < nc ? e - t + 1 : e;
+                Rows<kData>(kinds[t - 1], c > 0 ? a + t - 1 : a, end, c > 0 ? a + t : a, end);
             }
-        });
+        };
         const auto seam = [&](int c) {
             const int s = chunks[c + 1];
             for (int t = 1; t <= count; ++t)
                 Rows<kData>(kinds[t - 1], s - t + 1, s + t - 1, s - t + 1, s + t);
         };
-        if (nc == 2) {
-            seam(0);
-        } else {
-            tbb::parallel_for(tbb::blocked_range<int>(0, nc - 1, 1),
-                              [&](const tbb::blocked_range<int>& r) {
-                                  for (int c = r.begin(); c != r.end(); ++c) seam(c);
-                              });
-        }
+        // Per seam: the chunks beside it still running (2, 1, 0).
+        std::vector<std::atomic<int>> beside(static_cast<std::size_t>(nc - 1));
+        for (auto& n : beside) n.store(2, std::memory_order_relaxed);
+        const auto done = [&](int s) {  // a chunk beside seam s is done
+            if (beside[s].fetch_sub(1, std::memory_order_acq_rel) == 1) seam(s);
+        };
+        ForHomeRuns(nc, [&](int c) {
+            chunk(c);
+            if (c > 0) done(c - 1);
+            if (c + 1 < nc) done(c);
+        });
     }
 
     // Per row: the nodes and pixels its spans iterate.
@@ -706,17 +764,39 @@ struct BandSolver {
     // Energy of the band and the primal-dual gap P(u) - D(p), summed in span order. The gap is
     // a sum of Fenchel-Young terms of F at every node and of G at every variable, each >= 0,
     // so it bounds P(u) - min P from above, for any feasible p (|p| <= g).
-    void GapAt(bool parallel, bool data, float alpha, const float* PX, const float* PY,
-               double* energy, double* gap) {
-        ForSpans(static_cast<int>(b.dual.size()), parallel,
-                 [&](int j0, int j1) { DualGaps(j0, j1, alpha, PX, PY); });
-        ForSpans(static_cast<int>(b.primal.size()), parallel, [&](int j0, int j1) {
+    //
+    // Given the sweep's row chunks (a parallel band), the terms are taken per chunk, each
+    // thread from its home run of them as in IterateBlock, so that it reads the rows its own
+    // sweep keeps in its cache, dual and primal terms in one loop; the terms and their sums do
+    // not depend on the split. Against spans in chunks of kGapSpansPerChunk (two rounds of five
+    // alternated, as in IterateBlock): 640x480 view 1 13.56 / 13.32 -> 12.97 / 12.95 ms, view 0
+    // 12.49 / 12.39 -> 12.40 / 12.38 ms, 320x180 view 1 2.72 / 2.69 -> 2.62 / 2.62 ms.
+    void GapAt(bool parallel,
+               bool data,
+               float alpha,
+               const float* PX,
+               const float* PY,
+               double* energy,
+               double* gap,
+               const std::vector<int>* chunks = nullptr) {
+        const auto primal_gaps = [&](int j0, int j1) {
             if (data) {
                 PrimalGaps<true>(j0, j1, PX, PY);
             } else {
                 PrimalGaps<false>(j0, j1, PX, PY);
             }
-        });
+        };
+        if (parallel && chunks != nullptr && chunks->size() > 2) {
+            const std::vector<int>& ch = *chunks;
+            ForHomeRuns(static_cast<int>(ch.size()) - 1, [&](int c) {
+                DualGaps(b.row_dual[ch[c]], b.row_dual[ch[c + 1]], alpha, PX, PY);
+                primal_gaps(b.row_primal[ch[c]], b.row_primal[ch[c + 1]]);
+            });
+        } else {
+            ForSpans(static_cast<int>(b.dual.size()), parallel,
+                     [&](int j0, int j1) { DualGaps(j0, j1, alpha, PX, PY); });
+            ForSpans(static_cast<int>(b.primal.size()), parallel, primal_gaps);
+        }
         *energy = std::accumulate(b.dual_energy.begin(), b.dual_energy.end(), 0.0) +
                   std::accumulate(b.primal_energy.begin(), b.primal_energy.end(), 0.0);
         *gap = std::accumulate(b.dual_gap.begin(), b.dual_gap.end(), 0.0) +
@@ -724,8 +804,13 @@ struct BandSolver {
         *gap = std::max(0.0, *gap);
     }
 
-    void Gap(bool parallel, bool data, float alpha, double* energy, double* gap) {
-        GapAt(parallel, data, alpha, b.px.data(), b.py.data(), energy, gap);
+    void Gap(bool parallel,
+             bool data,
+             float alpha,
+             double* energy,
+             double* gap,
+             const std::vector<int>* chunks = nullptr) {
+        GapAt(parallel, data, alpha, b.px.data(), b.py.data(), energy, gap, chunks);
     }
 
     // Starts a solve: ubar = u and the row chunks of the parallel sweep.
@@ -736,8 +821,11 @@ struct BandSolver {
         std::copy(b.u.begin(), b.u.end(), b.ubar.begin());
         run->parallel = b.size >= o.parallel_min_pixels;
         run->row_work = RowWork();
-        const int parts = std::max(tbb::this_task_arena::max_concurrency(),
-                                   (b.size + kSweepChunkPixels - 1) / kSweepChunkPixels);
+        // A chunk per kSweepChunkPixels, at least one per thread, and a multiple of the threads
+        // (5 chunks of equal work on 2 threads end on one thread for a fifth of each block).
+        const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
+        const int by_size = (b.size + kSweepChunkPixels - 1) / kSweepChunkPixels;
+        const int parts = (std::max(threads, by_size) + threads - 1) / threads * threads;
         run->chunks =
             Chunks(run->row_work, 0, static_cast<int>(b.rows.size()), run->parallel ? parts : 1);
         run->block = BlockFor(run->chunks);
@@ -792,7 +880,7 @@ struct BandSolver {
                                  : np > 0
                                      ? *std::max_element(b.span_change.begin(), b.span_change.end())
                                      : 0.f;
-            Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap);
+            Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap, &run->chunks);
             run->row_gap_taken = false;
             const double tol = o.gap_tolerance * st.energy;
             st.converged = (o.gap_tolerance > 0.f && st.gap <= tol) || change < o.change_tolerance;
@@ -811,7 +899,7 @@ struct BandSolver {
                 if (!run->repair.prepared) dibr_internal::PrepareDualRepair(b, &run->repair);
                 dibr_internal::RepairDual(&b, &run->repair);
                 double energy = 0, gap = 0;
-                Gap(run->parallel, data, o.huber_alpha, &energy, &gap);
+                Gap(run->parallel, data, o.huber_alpha, &energy, &gap, &run->chunks);
                 dibr_internal::UndoDualRepair(&b, &run->repair);
                 st.gap = std::min(st.gap, gap);
                 st.converged = st.gap <= tol;
@@ -825,7 +913,7 @@ struct BandSolver {
                     std::swap(b.py, run->cert_py);
                     dibr_internal::RepairDual(&b, &run->repair);
                     double primal_gap = 0;
-                    Gap(run->parallel, data, o.huber_alpha, &energy, &primal_gap);
+                    Gap(run->parallel, data, o.huber_alpha, &energy, &primal_gap, &run->chunks);
                     std::swap(b.px, run->cert_px);
                     std::swap(b.py, run->cert_py);
                     run->primal_certificate = primal_gap <= kPrimalCertificateGiveUp * gap;
