@@ -499,8 +499,8 @@ struct BandSolver {
     // alternated (`vantage bench restore --only builtin --runs 9`, a busy machine): 640x480
     // view 0 13.72 -> 12.65 ms, view 1 14.22 -> 13.47 ms (the chunk count rounded to a
     // multiple of the threads alone, see Start: 13.70 and 13.95 ms); 320x180 (2 chunks)
-    // unchanged. Iterations per 10 on the image-spanning band of 640x480 view 0 (no other
-    // work beside it): 24 -> 22.6 us.
+    // unchanged. An iteration of the image-spanning band of 640x480 view 0, in blocks with
+    // nothing else running beside them: 24 -> 22.6 us (one thread: 42 us).
     template <bool kData>
     void IterateBlock(const std::vector<int>& chunks, const Kind* kinds, int count) {
         const int nc = static_cast<int>(chunks.size()) - 1;
