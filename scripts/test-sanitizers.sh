@@ -2,8 +2,9 @@
 # Builds vantage with sanitizers in separate build folders and runs tests there:
 #   address (default): AddressSanitizer + UndefinedBehaviorSanitizer, the whole test suite
 #                      (build-asan);
-#   thread:            ThreadSanitizer, the streaming pipeline's tests (label "stream",
-#                      build-tsan).
+#   thread:            ThreadSanitizer, the streaming pipeline's tests (label "stream") and
+#                      the TV solver's thread-count tests (its row chunks hand rows between
+#                      threads), build-tsan.
 # Any report fails the run: UBSan findings abort, ASan and TSan exit nonzero.
 #   scripts/test-sanitizers.sh [address|thread ...]
 set -euo pipefail
@@ -34,10 +35,12 @@ for kind in "${kinds[@]}"; do
       bash scripts/build-tsan-tbb.sh
       tbb_tsan="$(pwd)/build-tsan-tbb/install"
       export LD_LIBRARY_PATH="$tbb_tsan/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
-      BUILD_DIR=build-tsan BUILD_TARGETS="stream_test" \
+      BUILD_DIR=build-tsan BUILD_TARGETS="stream_test dibr_test" \
         CMAKE_ARGS="-DVANTAGE_SANITIZE=thread $common -DCMAKE_PREFIX_PATH=$tbb_tsan -DTBB_DIR=$tbb_tsan/lib/cmake/TBB" \
         bash scripts/build.sh
       ctest --test-dir build-tsan --output-on-failure -L stream --timeout 1200
+      ctest --test-dir build-tsan --output-on-failure -R 'TvInpaint.*(Threads|RowChunks)' \
+        --timeout 1200
       ;;
     *)
       echo "test-sanitizers: unknown sanitizer '$kind' (address or thread)" >&2
