@@ -765,20 +765,19 @@ struct BandSolver {
     // a sum of Fenchel-Young terms of F at every node and of G at every variable, each >= 0,
     // so it bounds P(u) - min P from above, for any feasible p (|p| <= g).
     //
-    // Given the sweep's row chunks (a parallel band), the terms are taken per chunk, each
+    // A parallel band with more than one row chunk takes the terms per chunk, each
     // thread from its home run of them as in IterateBlock, so that it reads the rows its own
     // sweep keeps in its cache, dual and primal terms in one loop; the terms and their sums do
     // not depend on the split. Against spans in chunks of kGapSpansPerChunk (two rounds of five
     // alternated, as in IterateBlock): 640x480 view 1 13.56 / 13.32 -> 12.97 / 12.95 ms, view 0
     // 12.49 / 12.39 -> 12.40 / 12.38 ms, 320x180 view 1 2.72 / 2.69 -> 2.62 / 2.62 ms.
-    void GapAt(bool parallel,
+    void GapAt(const BatchRun& run,
                bool data,
                float alpha,
                const float* PX,
                const float* PY,
                double* energy,
-               double* gap,
-               const std::vector<int>* chunks = nullptr) {
+               double* gap) {
         const auto primal_gaps = [&](int j0, int j1) {
             if (data) {
                 PrimalGaps<true>(j0, j1, PX, PY);
@@ -786,16 +785,16 @@ struct BandSolver {
                 PrimalGaps<false>(j0, j1, PX, PY);
             }
         };
-        if (parallel && chunks != nullptr && chunks->size() > 2) {
-            const std::vector<int>& ch = *chunks;
+        const std::vector<int>& ch = run.chunks;
+        if (run.parallel && ch.size() > 2) {
             ForHomeRuns(static_cast<int>(ch.size()) - 1, [&](int c) {
                 DualGaps(b.row_dual[ch[c]], b.row_dual[ch[c + 1]], alpha, PX, PY);
                 primal_gaps(b.row_primal[ch[c]], b.row_primal[ch[c + 1]]);
             });
         } else {
-            ForSpans(static_cast<int>(b.dual.size()), parallel,
+            ForSpans(static_cast<int>(b.dual.size()), run.parallel,
                      [&](int j0, int j1) { DualGaps(j0, j1, alpha, PX, PY); });
-            ForSpans(static_cast<int>(b.primal.size()), parallel, primal_gaps);
+            ForSpans(static_cast<int>(b.primal.size()), run.parallel, primal_gaps);
         }
         *energy = std::accumulate(b.dual_energy.begin(), b.dual_energy.end(), 0.0) +
                   std::accumulate(b.primal_energy.begin(), b.primal_energy.end(), 0.0);
@@ -804,13 +803,8 @@ struct BandSolver {
         *gap = std::max(0.0, *gap);
     }
 
-    void Gap(bool parallel,
-             bool data,
-             float alpha,
-             double* energy,
-             double* gap,
-             const std::vector<int>* chunks = nullptr) {
-        GapAt(parallel, data, alpha, b.px.data(), b.py.data(), energy, gap, chunks);
+    void Gap(const BatchRun& run, bool data, float alpha, double* energy, double* gap) {
+        GapAt(run, data, alpha, b.px.data(), b.py.data(), energy, gap);
     }
 
     // Starts a solve: ubar = u and the row chunks of the parallel sweep.
@@ -880,7 +874,7 @@ struct BandSolver {
                                  : np > 0
                                      ? *std::max_element(b.span_change.begin(), b.span_change.end())
                                      : 0.f;
-            Gap(run->parallel, data, o.huber_alpha, &st.energy, &st.gap, &run->chunks);
+            Gap(*run, data, o.huber_alpha, &st.energy, &st.gap);
             run->row_gap_taken = false;
             const double tol = o.gap_tolerance * st.energy;
             st.converged = (o.gap_tolerance > 0.f && st.gap <= tol) || change < o.change_tolerance;
@@ -899,7 +893,7 @@ struct BandSolver {
                 if (!run->repair.prepared) dibr_internal::PrepareDualRepair(b, &run->repair);
                 dibr_internal::RepairDual(&b, &run->repair);
                 double energy = 0, gap = 0;
-                Gap(run->parallel, data, o.huber_alpha, &energy, &gap, &run->chunks);
+                Gap(*run, data, o.huber_alpha, &energy, &gap);
                 dibr_internal::UndoDualRepair(&b, &run->repair);
                 st.gap = std::min(st.gap, gap);
                 st.converged = st.gap <= tol;
@@ -913,7 +907,7 @@ struct BandSolver {
                     std::swap(b.py, run->cert_py);
                     dibr_internal::RepairDual(&b, &run->repair);
                     double primal_gap = 0;
-                    Gap(run->parallel, data, o.huber_alpha, &energy, &primal_gap, &run->chunks);
+                    Gap(*run, data, o.huber_alpha, &energy, &primal_gap);
                     std::swap(b.px, run->cert_px);
                     std::swap(b.py, run->cert_py);
                     run->primal_certificate = primal_gap <= kPrimalCertificateGiveUp * gap;
