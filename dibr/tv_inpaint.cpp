@@ -156,6 +156,7 @@ struct BatchRun {
     bool row_gap_taken = false;  // row_gap holds this test's (TakeRowGaps)
     std::vector<int> row_order;
     std::vector<std::uint8_t> row_hot;
+    std::vector<std::uint8_t> last_hot;  // the rows of the last refinement (empty: none yet)
     std::vector<std::pair<int, int>> hot_ranges;
 };
 
@@ -193,6 +194,20 @@ constexpr double kHotRowShare = 0.9;
 constexpr int kHotRowMargin = 4;
 constexpr double kHotRowMaxWork = 0.35;
 constexpr int kHotRowMinSplitRows = 4 * kBlockIterations;
+
+// A refinement whose rows all lie within the last refinement's runs kHotRowRepeatFactor times
+// hot_row_iterations: the gap came back to rows already refined, which converge slowly. Built-in
+// 640x480 view 1 refined rows 242-279 (with three other runs) at iteration 160, then 242-270 at
+// 180 and again at 200: the repaired gap went 1.61 -> 1.13 in the pass at 180, 1.13 -> 1.01 in
+// the band's 20 iterations after it, 1.01 -> 0.59 in the pass at 200 (times the tolerance), so
+// the band iterated 40 times for what its rows held. With 200 iterations at 180 it met the gap at
+// 200 instead of 220 (2 threads, medians of five alternated rounds, 12.92 -> 12.18 ms); 3x met
+// it at 200 too. No other `bench restore` case refines rows
+// again before it stops; on real holes (`vantage restore DATASET --max-iterations 5000`, all
+// frames) 7-Scenes redkitchen's 300 frames repeat 22 passes, 91 140 -> 91 160 iterations, SUN3D
+// studyroom's 50 frames 19 680 -> 19 640, ICL-NUIM's 5 3 700 -> 3 680, their times within the
+// noise (1 876 -> 1 870 ms, 528 -> 516 ms, 120 -> 123 ms in all).
+constexpr int kHotRowRepeatFactor = 2;
 
 // The third certificate (the dual the primal iterate defines, repaired) is taken at a test whose
 // repaired gap is within kPrimalCertificateTrigger times the tolerance, until it comes out above
@@ -824,6 +839,7 @@ struct BandSolver {
             Chunks(run->row_work, 0, static_cast<int>(b.rows.size()), run->parallel ? parts : 1);
         run->block = BlockFor(run->chunks);
         run->repair.prepared = false;
+        run->last_hot.clear();
         run->repair_skips = 0;
         run->cert_ready = false;
         run->primal_certificate = true;
@@ -981,7 +997,12 @@ struct BandSolver {
         for (int k = 0; k < nr; ++k) work += hot[k] ? run->row_work[k] : 0;
         if (static_cast<double>(work) > kHotRowMaxWork * static_cast<double>(all_work)) return;
 
-        const int iterations = o.hot_row_iterations;
+        bool repeat = run->last_hot.size() == hot.size();
+        for (int k = 0; k < nr && repeat; ++k) repeat = !hot[k] || run->last_hot[k];
+        const int iterations = static_cast<int>(std::min<std::int64_t>(
+            std::int64_t{o.hot_row_iterations} * (repeat ? kHotRowRepeatFactor : 1),
+            std::numeric_limits<int>::max()));
+        run->last_hot = hot;
         const bool relaxed = rho_ != 1.f;
         std::vector<std::pair<int, int>>& ranges = run->hot_ranges;
         ranges.clear();

@@ -972,25 +972,32 @@ struct RandomProblem {
     }
 };
 
+// Inpaint on at most `threads` threads.
+TvInpaintResult InpaintOn(int threads,
+                          const TvInpaintOptions& o,
+                          const cv::Mat& f,
+                          const cv::Mat1b& known,
+                          const cv::Mat& g) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+    return TvInpainter(o).Inpaint(f, known, g);
+}
+
+// The same solve, bit for bit (image, energy, gap and the work counted).
+void ExpectSameSolve(const TvInpaintResult& a, const TvInpaintResult& b) {
+    EXPECT_EQ(MaxAbsDiff(a.image, b.image), 0.0);
+    EXPECT_EQ(a.energy, b.energy);
+    EXPECT_EQ(a.gap, b.gap);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.pixel_iterations, b.pixel_iterations);
+}
+
 TEST(TvInpaint, OneAndTwoThreadsIdentical) {
     const RandomProblem p(160, 120, 40, 12);
     TvInpaintOptions o;
     o.huber_alpha = 0.02f;
     o.parallel_min_pixels = 64;  // exercise the span-parallel loops as well
     o.batch_variables = 64;
-    TvInpaintResult r1, r2;
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-        r1 = TvInpainter(o).Inpaint(p.f, p.known, p.g);
-    }
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-        r2 = TvInpainter(o).Inpaint(p.f, p.known, p.g);
-    }
-    EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0);
-    EXPECT_EQ(r1.energy, r2.energy);
-    EXPECT_EQ(r1.gap, r2.gap);
-    EXPECT_EQ(r1.iterations, r2.iterations);
+    ExpectSameSolve(InpaintOn(1, o, p.f, p.known, p.g), InpaintOn(2, o, p.f, p.known, p.g));
 }
 
 // A large band iterates over its rows split into as many chunks as the arena has threads (more
@@ -1379,19 +1386,20 @@ TEST(TvInpaint, TheRepairedDualChangesNoIterateAndBoundsTheEnergyError) {
 // edge, where the cut converges slowly. Late in the solve the gap sits in the blob's rows; with
 // the refinement those rows iterate on their own, and the band meets the gap sooner. Either way
 // the certificate bounds the energy error against the oracle, and the thread count changes
-// nothing.
+// nothing. With an edge weight of 0.01 the third pass refines rows the second refined (a pass
+// twice as long).
 struct WeakEdgeProblem {
     cv::Mat1f f, g;
     cv::Mat1b known;
     testing::ReferenceTvProblem pr;
-    WeakEdgeProblem() {
+    explicit WeakEdgeProblem(float edge_weight = 0.05f) {
         const int W = 96, H = 100;
         f.create(H, W);
         for (int y = 0; y < H; ++y) {
             for (int x = 0; x < W; ++x) f(y, x) = (x < W / 2 ? 1.f : 3.f) + 0.004f * y + 0.002f * x;
         }
         g = cv::Mat1f(H, W, 1.f);
-        g.col(W / 2 - 1) = 0.05f;  // the weak edge: differences from column 47 to 48
+        g.col(W / 2 - 1) = edge_weight;  // the weak edge: differences from column 47 to 48
         cv::Mat1b hole = cv::Mat1b::zeros(H, W);
         for (int y = 4; y <= 60; y += 8) hole(cv::Rect(3, y, W - 6, 2)) = 255;
         hole(cv::Rect(3, 4, 2, 80)) = 255;
@@ -1440,44 +1448,40 @@ TEST(TvInpaint, ThePrimalIteratesDualBoundsTheEnergyErrorWhereItCertifies) {
 }
 
 TEST(TvInpaint, HotRowRefinementMeetsTheGapSoonerAndStaysCertified) {
-    const WeakEdgeProblem p;
-    // (Its energy errors below agree to four digits with a 20 000-iteration oracle's.)
-    const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(p.pr, 8000, 0.35f, 0.35f);
-    const double min_energy = ImageEnergy(ref, p.g, p.pr.alpha);
-    TvInpaintOptions o;
-    o.huber_alpha = p.pr.alpha;
-    o.max_iterations = 20000;
-    o.gap_tolerance = 1e-4f;
-    o.parallel_min_pixels = 64;  // span-parallel loops, chunked refinement
-    TvInpaintResult on, off;
-    {
-        o.hot_row_iterations = 0;
-        off = TvInpainter(o).Inpaint(p.f, p.known, p.g);
-        o.hot_row_iterations = TvInpaintOptions().hot_row_iterations;
-        on = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+    for (const float edge_weight : {0.05f, 0.01f}) {
+        SCOPED_TRACE("edge weight " + std::to_string(edge_weight));
+        const WeakEdgeProblem p(edge_weight);
+        // (Its energy errors below agree to four digits with a 20 000-iteration oracle's.)
+        const std::vector<cv::Mat1f> ref = testing::ReferenceTvSolve(p.pr, 8000, 0.35f, 0.35f);
+        const double min_energy = ImageEnergy(ref, p.g, p.pr.alpha);
+        TvInpaintOptions o;
+        o.huber_alpha = p.pr.alpha;
+        o.max_iterations = 20000;
+        o.gap_tolerance = 1e-4f;
+        o.parallel_min_pixels = 64;  // span-parallel loops, chunked refinement
+        TvInpaintResult on, off;
+        {
+            o.hot_row_iterations = 0;
+            off = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+            o.hot_row_iterations = TvInpaintOptions().hot_row_iterations;
+            on = TvInpainter(o).Inpaint(p.f, p.known, p.g);
+        }
+        std::printf(
+            "off: %d iterations, gap %.3e, passes %d; on: %d iterations, gap %.3e, passes %d\n",
+            off.iterations, off.gap, off.hot_row_passes, on.iterations, on.gap, on.hot_row_passes);
+        for (const TvInpaintResult* r : {&off, &on}) {
+            ASSERT_TRUE(r->converged);
+            std::vector<cv::Mat1f> out = {cv::Mat1f(r->image)};
+            const double error = ImageEnergy(out, p.g, p.pr.alpha) - min_energy;
+            std::printf("energy error %.3e, gap %.3e, energy %.4e, max |u - u*| %.3e\n", error,
+                        r->gap, min_energy, MaxAbsDiff(out[0], ref[0]));
+            EXPECT_LE(error, r->gap + 1e-8 * min_energy);  // (float rounding of the gap's sums)
+        }
+        EXPECT_EQ(off.hot_row_passes, 0);
+        EXPECT_GT(on.hot_row_passes, 0);
+        EXPECT_LT(on.iterations, off.iterations);
+        ExpectSameSolve(InpaintOn(1, o, p.f, p.known, p.g), on);
     }
-    std::printf("off: %d iterations, gap %.3e, passes %d; on: %d iterations, gap %.3e, passes %d\n",
-                off.iterations, off.gap, off.hot_row_passes, on.iterations, on.gap,
-                on.hot_row_passes);
-    for (const TvInpaintResult* r : {&off, &on}) {
-        ASSERT_TRUE(r->converged);
-        std::vector<cv::Mat1f> out = {cv::Mat1f(r->image)};
-        const double error = ImageEnergy(out, p.g, p.pr.alpha) - min_energy;
-        std::printf("energy error %.3e, gap %.3e, energy %.4e, max |u - u*| %.3e\n", error, r->gap,
-                    min_energy, MaxAbsDiff(out[0], ref[0]));
-        EXPECT_LE(error, r->gap + 1e-8 * min_energy);  // (float rounding of the gap's sums)
-    }
-    EXPECT_EQ(off.hot_row_passes, 0);
-    EXPECT_GT(on.hot_row_passes, 0);
-    EXPECT_LT(on.iterations, off.iterations);
-    TvInpaintResult one;
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-        one = TvInpainter(o).Inpaint(p.f, p.known, p.g);
-    }
-    EXPECT_EQ(MaxAbsDiff(one.image, on.image), 0.0);
-    EXPECT_EQ(one.iterations, on.iterations);
-    EXPECT_EQ(one.gap, on.gap);
 }
 
 // The coarse-to-fine warm start keeps results independent of the thread count.
