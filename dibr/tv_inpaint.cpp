@@ -314,6 +314,19 @@ void ForHomeRuns(int n, F&& f) {
     });
 }
 
+// Calls f(j) once for every j of [0, n), in one parallel loop of a worker per thread (at most
+// n), each taking the lowest j not yet taken.
+template <typename F>
+void ForInOrder(int n, F&& f) {
+    const int nw = std::min(n, std::max(1, tbb::this_task_arena::max_concurrency()));
+    std::atomic<int> next{0};
+    tbb::parallel_for(tbb::blocked_range<int>(0, nw, 1), [&](const tbb::blocked_range<int>& r) {
+        for (int w = r.begin(); w != r.end(); ++w) {
+            for (int j; (j = next.fetch_add(1, std::memory_order_relaxed)) < n;) f(j);
+        }
+    });
+}
+
 // Chambolle-Pock 2011, Alg. 1 (theta = 1), over-relaxed (Condat 2013, Alg. 3.1), on one band,
 // C coupled channels: u~ = prox_G(u + tau div p), p~ = prox_F*(p + sigma grad(2 u~ - u)), then
 // (u, p) += rho ((u~, p~) - (u, p)). An iteration runs the dual half of one such step and the
@@ -1047,11 +1060,27 @@ struct BandSolver {
             ResetExtrapolation(ka, reset_end);
         };
         if (parts > 1 && ranges.size() > 1) {
-            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ranges.size(), 1),
-                              [&](const tbb::blocked_range<std::size_t>& r) {
-                                  for (std::size_t j = r.begin(); j != r.end(); ++j)
-                                      refine(ranges[j].first, ranges[j].second, 1);
-                              });
+            // The largest runs first, each to the thread that asks next (list scheduling by
+            // decreasing work). TBB's halving split of the list gave built-in 640x480 view 1's
+            // four runs at iteration 160 (826, 2 669, 1 932 and 3 977 variables) to the two
+            // threads as 3 495 and 5 909 variables; largest first, 4 803 and 4 601: 2 threads,
+            // medians of five alternated rounds, 12.40 -> 12.10 ms (`vantage bench restore
+            // --only builtin --runs 9 --no-sweep`). Results do not change (the runs are
+            // independent).
+            const int nrange = static_cast<int>(ranges.size());
+            std::vector<std::int64_t> range_work(nrange, 0);
+            for (int j = 0; j < nrange; ++j) {
+                for (int k = ranges[j].first; k < ranges[j].second; ++k)
+                    range_work[j] += run->row_work[k];
+            }
+            std::vector<int> by_work(nrange);
+            std::iota(by_work.begin(), by_work.end(), 0);
+            std::sort(by_work.begin(), by_work.end(), [&](int a, int c) {
+                return range_work[a] > range_work[c] || (range_work[a] == range_work[c] && a < c);
+            });
+            ForInOrder(nrange, [&](int j) {
+                refine(ranges[by_work[j]].first, ranges[by_work[j]].second, 1);
+            });
         } else {
             for (const auto& [ka, kb] : ranges)
                 refine(ka, kb, kb - ka >= kHotRowMinSplitRows ? parts : 1);
