@@ -635,6 +635,108 @@ TEST(TvInpaint, SinglePixelHoleSolvedDirectlyEqualsOracle) {
     EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
 }
 
+// The weighted Huber energy of a whole one-channel image: forward differences at every node,
+// g h_alpha(|z|) with one weight per pixel, h_{max(g_x, g_y) alpha}(|(g_x z_x, g_y z_y)|) with
+// two (CV_32FC2), none: g = 1.
+double PixelEnergy(const cv::Mat1f& u, const cv::Mat& g, double alpha) {
+    double e = 0;
+    for (int y = 0; y < u.rows; ++y) {
+        for (int x = 0; x < u.cols; ++x) {
+            const double zx = x + 1 < u.cols ? double(u(y, x + 1)) - u(y, x) : 0.0;
+            const double zy = y + 1 < u.rows ? double(u(y + 1, x)) - u(y, x) : 0.0;
+            double gx = 1, gy = 1;
+            if (!g.empty() && g.channels() == 2) {
+                gx = g.at<cv::Vec2f>(y, x)[0];
+                gy = g.at<cv::Vec2f>(y, x)[1];
+            } else if (!g.empty()) {
+                gx = gy = g.at<float>(y, x);
+            }
+            const double r = std::hypot(gx * zx, gy * zy), beta = std::max(gx, gy) * alpha;
+            e += beta > 0 && r <= beta ? r * r / (2 * beta) : r - beta / 2;
+        }
+    }
+    return e;
+}
+
+// One-pixel holes are solved directly (a one-dimensional convex minimisation). Against a
+// golden-section search on the whole image's energy, with no, scalar and directional weights
+// (some exactly 0), TV and Huber, at depths of 1 and 1e4: the energy is the oracle's to the
+// float rounding of the pixel's value.
+TEST(TvInpaint, SinglePixelHolesMinimiseTheirEnergyWithAnyWeights) {
+    const int W = 23, H = 18;
+    for (const float scale : {1.f, 1e4f}) {
+        for (const float alpha : {0.f, 0.02f, 0.5f}) {
+            for (int weights = 0; weights < 3; ++weights) {
+                SCOPED_TRACE("scale " + std::to_string(scale) + " alpha " + std::to_string(alpha) +
+                             " weights " + std::to_string(weights));
+                std::mt19937 rng(1000 + weights + 7 * static_cast<int>(alpha * 100));
+                const cv::Mat1f f = RandomImage(W, H, &rng, scale);
+                cv::Mat g;
+                std::uniform_real_distribution<float> ug(0.f, 1.f);
+                if (weights == 1) {
+                    cv::Mat1f g1(H, W);
+                    for (float& v : g1) v = ug(rng) < 0.1f ? 0.f : ug(rng);
+                    g = g1;
+                } else if (weights == 2) {
+                    cv::Mat2f g2(H, W);
+                    for (cv::Vec2f& v : g2) v = {ug(rng) < 0.1f ? 0.f : ug(rng), ug(rng)};
+                    g = g2;
+                }
+                cv::Mat1b hole = cv::Mat1b::zeros(H, W);
+                for (int y = 0; y < H; y += 3) {
+                    for (int x = (y / 3) % 2; x < W; x += 3) hole(y, x) = 255;
+                }
+                hole(H - 1, W - 1) = 255;
+                TvInpaintOptions o = Tight(alpha);
+                const TvInpaintResult r = TvInpainter(o).Inpaint(f, hole == 0, g);
+                ASSERT_EQ(r.exact_components, cv::countNonZero(hole));
+                ASSERT_EQ(r.iterations, 0);
+                const cv::Mat1f out(r.image);
+                // Each hole's energy depends on it alone (its neighbours are known).
+                cv::Mat1f best = out.clone();
+                for (int y = 0; y < H; ++y) {
+                    for (int x = 0; x < W; ++x) {
+                        if (!hole(y, x)) continue;
+                        float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+                        for (int yy = std::max(y - 1, 0); yy <= std::min(y + 1, H - 1); ++yy) {
+                            for (int xx = std::max(x - 1, 0); xx <= std::min(x + 1, W - 1); ++xx) {
+                                if (hole(yy, xx)) continue;
+                                lo = std::min(lo, f(yy, xx));
+                                hi = std::max(hi, f(yy, xx));
+                            }
+                        }
+                        EXPECT_GE(out(y, x), lo);
+                        EXPECT_LE(out(y, x), hi);
+                        const auto energy_at = [&](double t) {
+                            cv::Mat1f u = best.clone();
+                            u(y, x) = static_cast<float>(t);
+                            return PixelEnergy(u, g, alpha);
+                        };
+                        double a = lo, c = hi;
+                        const double phi = (std::sqrt(5.0) - 1) / 2;
+                        for (int it = 0; it < 120; ++it) {
+                            const double m1 = c - phi * (c - a), m2 = a + phi * (c - a);
+                            if (energy_at(m1) <= energy_at(m2)) {
+                                c = m2;
+                            } else {
+                                a = m1;
+                            }
+                        }
+                        const double e_oracle = energy_at(0.5 * (a + c));
+                        const double e_out = energy_at(out(y, x));
+                        // A float step of the pixel changes its three terms by at most 3.5 times
+                        // its size (g <= 1): one step off is allowed.
+                        const double ulp =
+                            std::nextafter(std::abs(out(y, x)), 1e30f) - std::abs(out(y, x));
+                        EXPECT_LE(e_out, e_oracle + 4 * ulp + 1e-12 * std::abs(e_oracle))
+                            << "pixel (" << x << ", " << y << ") = " << out(y, x);
+                    }
+                }
+            }
+        }
+    }
+}
+
 // A foreground block whose corner lies inside the hole: its depth and colour edges turn by 90
 // degrees there. Unweighted TV joins the edge's two entry points by the shortest cut (it clips
 // the corner); weighted by the colour edges, the cut follows the colour.
