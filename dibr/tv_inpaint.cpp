@@ -1450,7 +1450,11 @@ void ValidateInputs(const cv::Mat& image,
         }
         if (!weights.empty()) {
             const float* w = weights.ptr<float>(y);
-            bool wok = true;
+            // An int, not a bool: GCC 12 vectorizes the loop only then. With the mask's loop
+            // in RestoreDepth, callgrind over a 7-Scenes frame's restore: 11.8 M -> 3.9 M
+            // instructions; built-in 640x480 on 2 threads, medians of five alternated rounds,
+            // view 0 12.65 -> 12.46 ms, view 1 12.11 -> 11.78 ms.
+            int wok = 1;
             const int nw = image.cols * WC;
             for (int i = 0; i < nw; ++i) wok &= (w[i] >= 0.f) & (w[i] <= FLT_MAX);
             if (!wok && report) {
@@ -1805,8 +1809,11 @@ TvInpaintResult TvInpainter::RestoreDepth(const DepthImage& depth_m, const cv::M
     const auto mask_row = [&](int y) {
         const float* d = depth_m[y];
         std::uint8_t* k = known[y];
-        bool ok = true;
-        for (int x = 0; x < depth_m.cols; ++x) {
+        // (The width in a local and an int flag, so that the loop vectorizes: the mask's byte
+        // stores may alias depth_m.cols, and GCC 12 does not vectorize a bool's &=.)
+        const int W = depth_m.cols;
+        int ok = 1;
+        for (int x = 0; x < W; ++x) {
             ok &= (d[x] - d[x]) == 0.f;
             k[x] = d[x] > 0.f ? 255 : 0;
         }
