@@ -771,11 +771,24 @@ void Finalize(float step_scale,
     // Planar channels.
     for (auto* v : {&band->u, &band->ubar, &band->px, &band->py}) v->assign(n * C, 0.f);
     std::vector<float> f(n * C);
+    // (Through local pointers, so that the loops vectorize: a store through the band's vectors
+    // would reload their pointers. With the node bytes below, callgrind over a 7-Scenes frame's
+    // restore: Finalize 3.56 M -> 2.12 M instructions; built-in 640x480 on 2 threads within
+    // the noise, 12.47 -> 12.36 ms and 11.92 -> 11.90 ms, medians of five alternated rounds.)
     for_range(0, n, [&](std::size_t i0, std::size_t i1) {
+        const float* __restrict tmp = band->tmp.data();
+        const float* __restrict fin = band->f.data();
+        float* __restrict u = band->u.data();
+        float* __restrict fout = f.data();
+        if (C == 1) {
+            std::copy(tmp + i0, tmp + i1, u + i0);
+            std::copy(fin + i0, fin + i1, fout + i0);
+            return;
+        }
         for (std::size_t i = i0; i < i1; ++i) {
             for (int c = 0; c < C; ++c) {
-                band->u[c * n + i] = band->tmp[i * C + c];
-                f[c * n + i] = band->f[i * C + c];
+                u[c * n + i] = tmp[i * C + c];
+                fout[c * n + i] = fin[i * C + c];
             }
         }
     });
@@ -788,7 +801,9 @@ void Finalize(float step_scale,
     // The active nodes (g > 0) as bytes, for the spans below.
     band->node.resize(n);
     for_range(0, n, [&](std::size_t i0, std::size_t i1) {
-        for (std::size_t i = i0; i < i1; ++i) band->node[i] = band->radius[i] > 0.f;
+        std::uint8_t* __restrict node = band->node.data();
+        const float* __restrict radius = band->radius.data();
+        for (std::size_t i = i0; i < i1; ++i) node[i] = radius[i] > 0.f;
     });
     band->dual.clear();
     band->primal.clear();
