@@ -635,24 +635,35 @@ TEST(TvInpaint, SinglePixelHoleSolvedDirectlyEqualsOracle) {
     EXPECT_LT(MaxAbsDiff(r.image, ref), 1e-4);
 }
 
-// The weighted Huber energy of a whole one-channel image: forward differences at every node,
-// g h_alpha(|z|) with one weight per pixel, h_{max(g_x, g_y) alpha}(|(g_x z_x, g_y z_y)|) with
-// two (CV_32FC2), none: g = 1.
-double PixelEnergy(const cv::Mat1f& u, const cv::Mat& g, double alpha) {
+// Energy of the whole image, sum g h_alpha(|grad u|) with the channels coupled (Frobenius norm;
+// forward differences, Neumann; g = 1 when empty), in double: the terms that do not touch the
+// unknowns are the same for every u. Directional weights (CV_32FC2, (g_x, g_y)):
+// h_{max(g_x, g_y) alpha}(|(g_x grad_x u, g_y grad_y u)|).
+double ImageEnergy(const std::vector<cv::Mat1f>& u, const cv::Mat& g, double alpha) {
     double e = 0;
-    for (int y = 0; y < u.rows; ++y) {
-        for (int x = 0; x < u.cols; ++x) {
-            const double zx = x + 1 < u.cols ? double(u(y, x + 1)) - u(y, x) : 0.0;
-            const double zy = y + 1 < u.rows ? double(u(y + 1, x)) - u(y, x) : 0.0;
+    const int W = u[0].cols, H = u[0].rows;
+    const bool directional = !g.empty() && g.channels() == 2;
+    for (int y = 0; y < H; ++y) {
+        for (int x = 0; x < W; ++x) {
             double gx = 1, gy = 1;
-            if (!g.empty() && g.channels() == 2) {
+            if (directional) {
                 gx = g.at<cv::Vec2f>(y, x)[0];
                 gy = g.at<cv::Vec2f>(y, x)[1];
-            } else if (!g.empty()) {
-                gx = gy = g.at<float>(y, x);
             }
-            const double r = std::hypot(gx * zx, gy * zy), beta = std::max(gx, gy) * alpha;
-            e += beta > 0 && r <= beta ? r * r / (2 * beta) : r - beta / 2;
+            double r2 = 0;
+            for (const cv::Mat1f& c : u) {
+                const double dx = gx * (x + 1 < W ? double(c(y, x + 1)) - c(y, x) : 0.0);
+                const double dy = gy * (y + 1 < H ? double(c(y + 1, x)) - c(y, x) : 0.0);
+                r2 += dx * dx + dy * dy;
+            }
+            const double r = std::sqrt(r2);
+            if (directional) {
+                const double beta = std::max(gx, gy) * alpha;
+                e += beta > 0 && r <= beta ? r * r / (2 * beta) : r - beta / 2;
+                continue;
+            }
+            const double h = alpha > 0 && r <= alpha ? r * r / (2 * alpha) : r - alpha / 2;
+            e += (g.empty() ? 1.0 : g.at<float>(y, x)) * h;
         }
     }
     return e;
@@ -710,7 +721,7 @@ TEST(TvInpaint, SinglePixelHolesMinimiseTheirEnergyWithAnyWeights) {
                         const auto energy_at = [&](double t) {
                             cv::Mat1f u = best.clone();
                             u(y, x) = static_cast<float>(t);
-                            return PixelEnergy(u, g, alpha);
+                            return ImageEnergy({u}, g, alpha);
                         };
                         double a = lo, c = hi;
                         const double phi = (std::sqrt(5.0) - 1) / 2;
@@ -1382,28 +1393,6 @@ TEST(TvInpaint, AdaptiveStepsSolveTheGentleComponentAlone) {
         "relative gap %.2e, plane error %.2e\n",
         adaptive.iterations, adaptive.step_growth, plane_error(adaptive.image), fixed.iterations,
         fixed.relative_gap, plane_error(fixed.image));
-}
-
-// Energy of the whole image, sum g h_alpha(|grad u|) with the channels coupled (Frobenius norm;
-// forward differences, Neumann; g = 1 when empty), in double: the terms that do not touch the
-// unknowns are the same for every u.
-double ImageEnergy(const std::vector<cv::Mat1f>& u, const cv::Mat1f& g, double alpha) {
-    double e = 0;
-    const int W = u[0].cols, H = u[0].rows;
-    for (int y = 0; y < H; ++y) {
-        for (int x = 0; x < W; ++x) {
-            double r2 = 0;
-            for (const cv::Mat1f& c : u) {
-                const double dx = x + 1 < W ? double(c(y, x + 1)) - c(y, x) : 0.0;
-                const double dy = y + 1 < H ? double(c(y + 1, x)) - c(y, x) : 0.0;
-                r2 += dx * dx + dy * dy;
-            }
-            const double r = std::sqrt(r2);
-            const double h = alpha > 0 && r <= alpha ? r * r / (2 * alpha) : r - alpha / 2;
-            e += (g.empty() ? 1.0 : g(y, x)) * h;
-        }
-    }
-    return e;
 }
 
 // The repaired dual (dual_repair.h) on the gentle component: with fixed steps the iterate's own
