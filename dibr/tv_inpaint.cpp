@@ -202,11 +202,11 @@ constexpr int kHotRowMinSplitRows = 4 * kBlockIterations;
 // the band's 20 iterations after it, 1.01 -> 0.59 in the pass at 200 (times the tolerance), so
 // the band iterated 40 times for what its rows held. With 200 iterations at 180 it met the gap at
 // 200 instead of 220 (2 threads, medians of five alternated rounds, 12.92 -> 12.18 ms); 3x met
-// it at 200 too. No other `bench restore` case refines rows
-// again before it stops; on real holes (`vantage restore DATASET --max-iterations 5000`, all
-// frames) 7-Scenes redkitchen's 300 frames repeat 22 passes, 91 140 -> 91 160 iterations, SUN3D
-// studyroom's 50 frames 19 680 -> 19 640, ICL-NUIM's 5 3 700 -> 3 680, their times within the
-// noise (1 876 -> 1 870 ms, 528 -> 516 ms, 120 -> 123 ms in all).
+// it at 200 too. No other `bench restore` case refines rows again before it stops; on real holes
+// (`vantage restore DATASET --max-iterations 5000`, all frames) 7-Scenes redkitchen's 300 frames
+// repeat 22 passes, 91 140 -> 91 160 iterations, SUN3D studyroom's 50 frames 19 680 -> 19 640,
+// ICL-NUIM's 5 3 700 -> 3 680, their times within the noise (1 876 -> 1 870 ms, 528 -> 516 ms,
+// 120 -> 123 ms in all).
 constexpr int kHotRowRepeatFactor = 2;
 
 // The third certificate (the dual the primal iterate defines, repaired) is taken at a test whose
