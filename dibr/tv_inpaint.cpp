@@ -209,14 +209,15 @@ constexpr int kHotRowMinSplitRows = 4 * kBlockIterations;
 // 120 -> 123 ms in all).
 constexpr int kHotRowRepeatFactor = 2;
 
-// The third certificate (the dual the primal iterate defines, repaired) is taken at a test whose
-// repaired gap is within kPrimalCertificateTrigger times the tolerance, until it comes out above
-// kPrimalCertificateGiveUp times the repaired one. On image-spanning bands late in a solve it is
-// within 0.2-1.5x the repaired one (built-in 640x480 view 0 at iteration 280: 0.67 against 3.1
-// times the tolerance, which saves a stopping interval; view 1 1.2x at its first, and giving up
-// only at 4x took it at each later test there, to no use); on batches of small components it
-// stayed 10 to 2 000 times above it.
-constexpr double kPrimalCertificateTrigger = 4.0;
+// The third certificate (the dual the primal iterate defines, repaired) is taken first at each
+// test that repairs, until it comes out above kPrimalCertificateGiveUp times the repaired one.
+// On image-spanning bands late in a solve it is within 0.2-1.5x the repaired one (built-in
+// 640x480 view 0 at iteration 280: 0.67 against 3.1 times the tolerance, which saves a stopping
+// interval; view 1 1.2x at its first, and giving up only at 4x took it at each later test there,
+// to no use); on batches of small components it stayed 10 to 2 000 times above it. Taken first,
+// one that meets the tolerance spares the repair of the iterate's dual and its gap (built-in
+// 640x480 view 0 stops so at iteration 280: 12.34 -> 11.89 ms on 2 threads, against taking it
+// after the repaired gap where that was within 4 times the tolerance; dibr/README.md).
 constexpr double kPrimalCertificateGiveUp = 1.0;
 
 // Most stopping tests a batch passes without a repair of its dual after one that missed the
@@ -920,34 +921,40 @@ struct BandSolver {
             } else if (o.gap_tolerance > 0.f && st.gap <= o.dual_repair_trigger * tol) {
                 FinishPreparing(run);
                 if (!run->repair.prepared) dibr_internal::PrepareDualRepair(b, &run->repair);
-                dibr_internal::RepairDual(&b, &run->repair);
-                double energy = 0, gap = 0;
-                Gap(*run, data, o.huber_alpha, &energy, &gap);
-                dibr_internal::UndoDualRepair(&b, &run->repair);
-                st.gap = std::min(st.gap, gap);
-                st.converged = st.gap <= tol;
-                if (st.converged) return;
-                // A third certificate near the tolerance: the dual the primal iterate defines,
-                // repaired alike; given up for the solve once it comes out above the second.
-                if (run->primal_certificate && gap <= kPrimalCertificateTrigger * tol) {
-                    TakeRowGaps(run);  // the repaired dual's, for RefineHotRows
+                double energy = 0;
+                // A third certificate, taken first while it is on: the dual the primal iterate
+                // defines, repaired alike (late in a solve it is the smallest, and when it meets
+                // the tolerance the repair of the iterate's dual is not needed); given up for
+                // the solve once it comes out above the second.
+                double primal_gap = std::numeric_limits<double>::infinity();
+                if (run->primal_certificate) {
                     PrimalIterateDual(o.huber_alpha, run);
                     std::swap(b.px, run->cert_px);
                     std::swap(b.py, run->cert_py);
                     dibr_internal::RepairDual(&b, &run->repair);
-                    double primal_gap = 0;
                     Gap(*run, data, o.huber_alpha, &energy, &primal_gap);
                     std::swap(b.px, run->cert_px);
                     std::swap(b.py, run->cert_py);
-                    run->primal_certificate = primal_gap <= kPrimalCertificateGiveUp * gap;
-                    gap = std::min(gap, primal_gap);
-                    st.gap = std::min(st.gap, gap);
-                    st.converged = st.gap <= tol;
-                    if (st.converged) {
+                    if (primal_gap <= tol) {
+                        st.gap = std::min(st.gap, primal_gap);
+                        st.converged = true;
                         st.primal_certified = st.gap == primal_gap;
                         return;
                     }
                 }
+                // The gap at the repaired dual (the last gap taken: RefineHotRows reads its
+                // terms).
+                dibr_internal::RepairDual(&b, &run->repair);
+                double gap = 0;
+                Gap(*run, data, o.huber_alpha, &energy, &gap);
+                dibr_internal::UndoDualRepair(&b, &run->repair);
+                if (run->primal_certificate) {
+                    run->primal_certificate = primal_gap <= kPrimalCertificateGiveUp * gap;
+                }
+                gap = std::min(gap, primal_gap);
+                st.gap = std::min(st.gap, gap);
+                st.converged = st.gap <= tol;
+                if (st.converged) return;
                 for (double r = gap / tol; r >= 4.0 && run->repair_skips < kMaxRepairSkips;
                      r /= 4.0) {
                     ++run->repair_skips;
