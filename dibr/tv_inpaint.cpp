@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
@@ -1576,23 +1577,26 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     std::int64_t holes = 0, knowns = 0;
     ValidateInputs(image, known, weights, &holes, &knowns);
     TvInpaintResult res;
-    res.image = image.clone();
     res.hole_pixels = holes;
     auto finish = [&]() {
         res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         return res;
     };
-    if (holes == 0) {
-        res.converged = true;
-        return finish();
-    }
-    if (knowns == 0) {  // nothing to inpaint from: a defined result, reported
-        res.unfilled_pixels = holes;
+    if (holes == 0 || knowns == 0) {
+        res.image = image.clone();
+        res.converged = holes == 0;
+        res.unfilled_pixels = holes;  // knowns == 0: nothing to inpaint from (a defined result)
         return finish();
     }
     const int C = image.channels();
     Scratch& s = *scratch_;
-    dibr_internal::FindComponents(known, o.lambda > 0.f ? o.data_ring_px : 0, &s.components);
+    // The result starts as a copy of the input, made beside the labelling (whose union-find
+    // runs on one thread): at 640x480 the copy, page faults included, was 80 us of 12 ms.
+    tbb::parallel_invoke([&] { res.image = image.clone(); },
+                         [&] {
+                             dibr_internal::FindComponents(
+                                 known, o.lambda > 0.f ? o.data_ring_px : 0, &s.components);
+                         });
     const dibr_internal::Components& comps = s.components;
     const int ncomp = static_cast<int>(comps.boxes.size());
     const bool direct = o.direct_single_pixels && C == 1 && o.lambda <= 0.f;
