@@ -1,5 +1,7 @@
 #include "dibr/internal/components.h"
 
+#include <tbb/parallel_invoke.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -67,14 +69,15 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
         zero_is_var = false;
     }
 
-    // The label image is kept between calls: only the previous call's variables are cleared.
+    // The label image is kept between calls: only the previous call's variables are cleared,
+    // each row from its first run to its last in one fill (the labels between them are 0).
     if (out->labels.rows == H && out->labels.cols == W &&
         static_cast<int>(out->row_runs.size()) == H + 1) {
         ForRows(0, H, parallel, [&](int y) {
+            const int k0 = out->row_runs[y], k1 = out->row_runs[y + 1];
+            if (k0 == k1) return;
             int* lab = out->labels[y];
-            for (int k = out->row_runs[y]; k < out->row_runs[y + 1]; ++k) {
-                std::fill(lab + out->runs[k].x0, lab + out->runs[k].x1 + 1, 0);
-            }
+            std::fill(lab + out->runs[k0].x0, lab + out->runs[k1 - 1].x1 + 1, 0);
         });
     } else {
         out->labels.create(H, W);
@@ -108,18 +111,29 @@ void FindComponents(const cv::Mat1b& known, int ring_px, Components* out) {
     const int nr = static_cast<int>(runs.size());
 
     // 8-connectivity: a run touches the runs of the row above that overlap it widened by one
-    // column on either side.
+    // column on either side. Each set's root is its first run whatever the order of the unions,
+    // so a large image joins the rows of its two halves in parallel (each half's unions touch
+    // only its own runs), then the two halves.
     std::vector<int>& parent = out->run_label;
     parent.resize(nr);
     std::iota(parent.begin(), parent.end(), 0);
-    for (int y = 1; y < H; ++y) {
-        int i = row_begin[y - 1];
-        const int i_end = row_begin[y];
-        for (int j = row_begin[y]; j < row_begin[y + 1]; ++j) {
-            const Run& c = runs[j];
-            while (i < i_end && runs[i].x1 < c.x0 - 1) ++i;
-            for (int k = i; k < i_end && runs[k].x0 <= c.x1 + 1; ++k) Union(parent, j, k);
+    const auto join_rows = [&](int y0, int y1) {  // each row of [y0, y1) with the row above
+        for (int y = y0; y < y1; ++y) {
+            int i = row_begin[y - 1];
+            const int i_end = row_begin[y];
+            for (int j = row_begin[y]; j < row_begin[y + 1]; ++j) {
+                const Run& c = runs[j];
+                while (i < i_end && runs[i].x1 < c.x0 - 1) ++i;
+                for (int k = i; k < i_end && runs[k].x0 <= c.x1 + 1; ++k) Union(parent, j, k);
+            }
         }
+    };
+    const int mid = H / 2;
+    if (parallel && mid >= 2) {
+        tbb::parallel_invoke([&] { join_rows(1, mid); }, [&] { join_rows(mid + 1, H); });
+        join_rows(mid, mid + 1);
+    } else {
+        join_rows(1, H);
     }
 
     // Labels in raster order of each component's first pixel (its root run), then boxes and

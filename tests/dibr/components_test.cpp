@@ -3,6 +3,7 @@
 #include "dibr/internal/components.h"
 
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <map>
 #include <opencv2/imgproc.hpp>
@@ -117,6 +118,32 @@ TEST(Components, ShapesThatJoinLateAndTouchDiagonally) {
     dibr_internal::FindComponents(cv::Mat1b::zeros(5, 9), 0, &c);
     ASSERT_EQ(c.boxes.size(), 1u);
     EXPECT_EQ(c.areas[0], 45);
+}
+
+TEST(Components, ShapesThatJoinAcrossTheHalvesOfALargeImage) {
+    // Large enough for the two halves of the rows to be joined in parallel (rows 0-119 and
+    // 120-239, then the seam): a U whose arms lie in both halves and join only in the lower one,
+    // an inverted U whose arms join only in the upper one, a diagonal chain that crosses the seam
+    // between rows 119 and 120, and a run of the seam's lower row that touches two upper
+    // components through its ends alone.
+    cv::Mat1b known(240, 320, std::uint8_t{255});
+    for (int y = 10; y <= 200; ++y) known(y, 20) = known(y, 60) = 0;
+    for (int x = 20; x <= 60; ++x) known(200, x) = 0;
+    for (int y = 30; y <= 230; ++y) known(y, 100) = known(y, 140) = 0;
+    for (int x = 100; x <= 140; ++x) known(30, x) = 0;
+    for (int k = 0; k < 40; ++k) known(100 + k, 180 + k) = 0;
+    known(119, 240) = known(119, 250) = 0;
+    for (int x = 241; x <= 249; ++x) known(120, x) = 0;
+    dibr_internal::Components c;
+    dibr_internal::FindComponents(known, 0, &c);
+    ExpectSameAsOpenCv(known, 0, c);
+    EXPECT_EQ(c.boxes.size(), 4u);
+    // The same with one thread.
+    tbb::task_arena one(1);
+    dibr_internal::Components serial;
+    one.execute([&] { dibr_internal::FindComponents(known, 0, &serial); });
+    EXPECT_EQ(serial.run_label, c.run_label);
+    EXPECT_EQ(cv::countNonZero(serial.labels != c.labels), 0);
 }
 
 }  // namespace
