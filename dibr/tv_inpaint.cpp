@@ -1590,8 +1590,8 @@ TvInpaintResult TvInpainter::Inpaint(const cv::Mat& image,
     }
     const int C = image.channels();
     Scratch& s = *scratch_;
-    // The result starts as a copy of the input, made beside the labelling (whose union-find
-    // runs on one thread): at 640x480 the copy, page faults included, was 80 us of 12 ms.
+    // The result starts as a copy of the input, made beside the labelling (much of which runs
+    // on one thread): at 640x480 the copy, page faults included, was 80 us of 12 ms.
     tbb::parallel_invoke([&] { res.image = image.clone(); },
                          [&] {
                              dibr_internal::FindComponents(
