@@ -1312,11 +1312,7 @@ TEST(TvInpaint, TheCallsRelativeGapStopsALowEnergyComponent) {
     EXPECT_LT(both.iterations, alone.iterations);
     EXPECT_LT(both.iterations, 1000);
     // The decision is taken on sums in component order: threads do not change it.
-    TvInpaintResult one;
-    {
-        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 1);
-        one = TvInpainter(o).Inpaint(f, (textured | gentle) == 0);
-    }
+    const TvInpaintResult one = InpaintOn(1, o, f, (textured | gentle) == 0, cv::Mat());
     EXPECT_EQ(one.iterations, both.iterations);
     EXPECT_EQ(MaxAbsDiff(one.image, both.image), 0.0);
 }
@@ -1381,11 +1377,7 @@ TEST(TvInpaint, AdaptiveStepsSolveTheGentleComponentAlone) {
     // Fixed steps are on the plane too (to 2e-7: push-pull starts close), but the gap of so
     // small an energy stays at 3e-3 in float: they cannot certify it.
     EXPECT_LT(plane_error(adaptive.image), 1e-4) << "adaptive";
-    TvInpaintResult one;
-    {
-        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 1);
-        one = TvInpainter(o).Inpaint(f, gentle == 0);
-    }
+    const TvInpaintResult one = InpaintOn(1, o, f, gentle == 0, cv::Mat());
     EXPECT_EQ(one.iterations, adaptive.iterations);
     EXPECT_EQ(MaxAbsDiff(one.image, adaptive.image), 0.0);
     std::printf(
@@ -1590,20 +1582,8 @@ TEST(TvInpaint, CoarseToFineOneAndTwoThreadsIdentical) {
         o.batch_variables = 64;
         o.warm_start = TvWarmStart::kCoarseToFine;
         o.coarse_min_variables = 16;
-        TvInpaintResult r1, r2;
-        {
-            tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-            r1 = TvInpainter(o).Inpaint(f, hole == 0, g);
-        }
-        {
-            tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-            r2 = TvInpainter(o).Inpaint(f, hole == 0, g);
-        }
-        EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0) << "variant " << variant;
-        EXPECT_EQ(r1.energy, r2.energy);
-        EXPECT_EQ(r1.gap, r2.gap);
-        EXPECT_EQ(r1.iterations, r2.iterations);
-        EXPECT_EQ(r1.pixel_iterations, r2.pixel_iterations);
+        SCOPED_TRACE("variant " + std::to_string(variant));
+        ExpectSameSolve(InpaintOn(1, o, f, hole == 0, g), InpaintOn(2, o, f, hole == 0, g));
     }
 }
 
@@ -1724,19 +1704,7 @@ TEST(TvInpaintDirectional, OneAndTwoThreadsIdentical) {
     o.huber_alpha = 0.1f;
     o.parallel_min_pixels = 64;
     o.batch_variables = 64;
-    TvInpaintResult r1, r2;
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-        r1 = TvInpainter(o).Inpaint(p.f, p.known, g2);
-    }
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-        r2 = TvInpainter(o).Inpaint(p.f, p.known, g2);
-    }
-    EXPECT_EQ(MaxAbsDiff(r1.image, r2.image), 0.0);
-    EXPECT_EQ(r1.energy, r2.energy);
-    EXPECT_EQ(r1.gap, r2.gap);
-    EXPECT_EQ(r1.iterations, r2.iterations);
+    ExpectSameSolve(InpaintOn(1, o, p.f, p.known, g2), InpaintOn(2, o, p.f, p.known, g2));
 }
 
 TEST(TvInpaintDirectional, BadWeightsRejectedWithClearMessage) {
