@@ -303,6 +303,30 @@ class RayMarcher {
     __attribute__((always_inline)) bool Trilinear(const Eigen::Vector3f& p, float* value) {
         const int x = FloorInt(p.x()), y = FloorInt(p.y()), z = FloorInt(p.z());
         const float fx = p.x() - x, fy = p.y() - y, fz = p.z() - z;
+        // Inline: a cell inside one leaf with its 8 corners observed (the mask's words x and
+        // x + 1, bits s, s + 1, s + 8, s + 9). Anything else is out of line.
+        if (!use_weight_ && (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7) {
+            if (!Leaf(x, y, z)) return false;
+            const int n = LeafOffset(x, y, z);
+            const auto& mask = cur_.leaf->getValueMask();
+            const int s = n & 63;
+            const std::uint64_t w0 = mask.getWord<std::uint64_t>(x & 7) >> s,
+                                w1 = mask.getWord<std::uint64_t>((x & 7) + 1) >> s;
+            if ((w0 & w1 & 0x303u) == 0x303u) {
+                static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
+                std::array<float, 8> c;
+                for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kOff[i]];
+                *value = Lerp(c, fx, fy, fz) * inv_voxel_;
+                return true;
+            }
+        }
+        return TrilinearSlow(x, y, z, fx, fy, fz, value);
+    }
+
+    /// Trilinear of cell (x, y, z) at (fx, fy, fz) in it, any case: some corners unobserved, the
+    /// weight grid read, or the cell straddling leaves.
+    __attribute__((noinline)) bool TrilinearSlow(
+        int x, int y, int z, float fx, float fy, float fz, float* value) {
         std::array<float, 8> c;
         std::array<bool, 8> seen;
         if ((x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7) {
@@ -311,98 +335,104 @@ class RayMarcher {
             static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
             for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kOff[i]];
             if (!use_weight_) {
-                // The corners' mask bits: words x and x + 1, bits s, s + 1, s + 8, s + 9.
                 const auto& mask = cur_.leaf->getValueMask();
                 const int s = n & 63;
                 const std::uint64_t w0 = mask.getWord<std::uint64_t>(x & 7) >> s,
                                     w1 = mask.getWord<std::uint64_t>((x & 7) + 1) >> s;
-                if ((w0 & w1 & 0x303u) == 0x303u) {
-                    *value = Lerp(c, fx, fy, fz) * inv_voxel_;
-                    return true;
-                }
                 for (int i = 0; i < 8; ++i) {
                     seen[i] = (((i & 4) ? w1 : w0) >> (((i & 2) ? 8 : 0) + (i & 1))) & 1u;
                 }
             } else {
                 for (int i = 0; i < 8; ++i) seen[i] = Seen(cur_, n + kOff[i]);
             }
-        } else {
-            const int sx = (x & 7) == 7, sy = (y & 7) == 7, sz = (z & 7) == 7;
-            // The cell straddles two leaves along one axis (7 in 8 straddling cells): four
-            // corners in each, at fixed offsets, with their mask bits in one or two words per
-            // leaf. This path only takes the case with both leaves there and all 8 corners
-            // observed; anything else takes the general one below.
-            if (!use_weight_ && sx + sy + sz == 1 && Leaf(x, y, z)) {
-                const int a = sx ? 0 : sy ? 1 : 2;
-                Coord next_origin = origin_;
-                next_origin[a] += 8;
-                const LeafRef b = Lookup(next_origin);
-                if (b.leaf != nullptr) {
-                    const int n = LeafOffset(x, y, z), xs = x & 7;
-                    const auto& ma = cur_.leaf->getValueMask();
-                    const auto& mb = b.leaf->getValueMask();
-                    const float* ta = cur_.tsdf;
-                    const float* tb = b.tsdf;
-                    // Bits s.. of slabs x and x + 1 of both leaves' masks, the second's from
-                    // bit s - d (d: the offset of its corners before this leaf's).
-                    const auto both_slabs = [&](int s_, int d) {
-                        return (ma.getWord<std::uint64_t>(xs) >> s_) &
-                               (ma.getWord<std::uint64_t>(xs + 1) >> s_) &
-                               (mb.getWord<std::uint64_t>(xs) >> (s_ - d)) &
-                               (mb.getWord<std::uint64_t>(xs + 1) >> (s_ - d));
-                    };
-                    const int s_ = n & 63;
-                    bool all = false;
-                    if (a == 0) {  // corners (0, y, z) here, (1, y, z) in b's slab x = 0
-                        all = ((ma.getWord<std::uint64_t>(7) >> s_) &
-                               (mb.getWord<std::uint64_t>(0) >> s_) & 0x303u) == 0x303u;
-                        c = {ta[n],  ta[n + 1],  ta[n + 8],  ta[n + 9],
-                             tb[s_], tb[s_ + 1], tb[s_ + 8], tb[s_ + 9]};
-                    } else if (a == 1) {  // corners (x, 0, z) here, (x, 1, z) in b's row y = 0
-                        const int nb = n - 56;
-                        all = (both_slabs(s_, 56) & 0x3u) == 0x3u;
-                        c = {ta[n],      ta[n + 1],  tb[nb],      tb[nb + 1],
-                             ta[n + 64], ta[n + 65], tb[nb + 64], tb[nb + 65]};
-                    } else {  // corners (x, y, 0) here, (x, y, 1) in b's column z = 0
-                        const int nb = n - 7;
-                        all = (both_slabs(s_, 7) & 0x101u) == 0x101u;
-                        c = {ta[n],      tb[nb],      ta[n + 8],  tb[nb + 8],
-                             ta[n + 64], tb[nb + 64], ta[n + 72], tb[nb + 72]};
-                    }
-                    if (all) {
-                        *value = Lerp(c, fx, fy, fz) * inv_voxel_;
-                        return true;
-                    }
+            return Partial(c, seen, fx, fy, fz, value);
+        }
+        const int sx = (x & 7) == 7, sy = (y & 7) == 7, sz = (z & 7) == 7;
+        // The cell straddles two leaves along one axis (7 in 8 straddling cells): four
+        // corners in each, at fixed offsets, with their mask bits in one or two words per
+        // leaf. This path only takes the case with both leaves there and all 8 corners
+        // observed; anything else takes the general one below.
+        if (!use_weight_ && sx + sy + sz == 1 && Leaf(x, y, z)) {
+            const int a = sx ? 0 : sy ? 1 : 2;
+            Coord next_origin = origin_;
+            next_origin[a] += 8;
+            const LeafRef b = Lookup(next_origin);
+            if (b.leaf != nullptr) {
+                const int n = LeafOffset(x, y, z), xs = x & 7;
+                const auto& ma = cur_.leaf->getValueMask();
+                const auto& mb = b.leaf->getValueMask();
+                const float* ta = cur_.tsdf;
+                const float* tb = b.tsdf;
+                // Bits s.. of slabs x and x + 1 of both leaves' masks, the second's from
+                // bit s - d (d: the offset of its corners before this leaf's).
+                const auto both_slabs = [&](int s_, int d) {
+                    return (ma.getWord<std::uint64_t>(xs) >> s_) &
+                           (ma.getWord<std::uint64_t>(xs + 1) >> s_) &
+                           (mb.getWord<std::uint64_t>(xs) >> (s_ - d)) &
+                           (mb.getWord<std::uint64_t>(xs + 1) >> (s_ - d));
+                };
+                const int s_ = n & 63;
+                bool all = false;
+                if (a == 0) {  // corners (0, y, z) here, (1, y, z) in b's slab x = 0
+                    all = ((ma.getWord<std::uint64_t>(7) >> s_) &
+                           (mb.getWord<std::uint64_t>(0) >> s_) & 0x303u) == 0x303u;
+                    c = {ta[n],  ta[n + 1],  ta[n + 8],  ta[n + 9],
+                         tb[s_], tb[s_ + 1], tb[s_ + 8], tb[s_ + 9]};
+                } else if (a == 1) {  // corners (x, 0, z) here, (x, 1, z) in b's row y = 0
+                    const int nb = n - 56;
+                    all = (both_slabs(s_, 56) & 0x3u) == 0x3u;
+                    c = {ta[n],      ta[n + 1],  tb[nb],      tb[nb + 1],
+                         ta[n + 64], ta[n + 65], tb[nb + 64], tb[nb + 65]};
+                } else {  // corners (x, y, 0) here, (x, y, 1) in b's column z = 0
+                    const int nb = n - 7;
+                    all = (both_slabs(s_, 7) & 0x101u) == 0x101u;
+                    c = {ta[n],      tb[nb],      ta[n + 8],  tb[nb + 8],
+                         ta[n + 64], tb[nb + 64], ta[n + 72], tb[nb + 72]};
                 }
-            }
-            // The cell straddles leaves: 2 to 8 of them, each through the leaf cache.
-            LeafRef refs[8];  // by (bx << 2 | by << 1 | bz); copies, as cache slots can collide
-            for (int bx = 0; bx <= sx; ++bx) {
-                for (int by = 0; by <= sy; ++by) {
-                    for (int bz = 0; bz <= sz; ++bz) {
-                        refs[bx << 2 | by << 1 | bz] =
-                            Lookup(Coord((x & ~7) + 8 * bx, (y & ~7) + 8 * by, (z & ~7) + 8 * bz));
-                    }
+                if (all) {
+                    *value = Lerp(c, fx, fy, fz) * inv_voxel_;
+                    return true;
                 }
-            }
-            // Each corner's offset in its leaf, per axis.
-            const int ox[2] = {(x & 7) << 6, ((x + 1) & 7) << 6},
-                      oy[2] = {(y & 7) << 3, ((y + 1) & 7) << 3}, oz[2] = {z & 7, (z + 1) & 7};
-#pragma GCC unroll 8
-            for (int i = 0; i < 8; ++i) {
-                const int ix = i >> 2, iy = (i >> 1) & 1, iz = i & 1;
-                const LeafRef& r = refs[(sx & ix) << 2 | (sy & iy) << 1 | (sz & iz)];
-                if (r.leaf == nullptr) {
-                    seen[i] = false;
-                    c[i] = 0.f;
-                    continue;
-                }
-                const int n = ox[ix] | oy[iy] | oz[iz];
-                seen[i] = Seen(r, n);
-                c[i] = r.tsdf[n];
             }
         }
-        // c[i]: bit 2 = x, bit 1 = y, bit 0 = z.
+        // The cell straddles leaves: 2 to 8 of them, each through the leaf cache.
+        LeafRef refs[8];  // by (bx << 2 | by << 1 | bz); copies, as cache slots can collide
+        for (int bx = 0; bx <= sx; ++bx) {
+            for (int by = 0; by <= sy; ++by) {
+                for (int bz = 0; bz <= sz; ++bz) {
+                    refs[bx << 2 | by << 1 | bz] =
+                        Lookup(Coord((x & ~7) + 8 * bx, (y & ~7) + 8 * by, (z & ~7) + 8 * bz));
+                }
+            }
+        }
+        // Each corner's offset in its leaf, per axis.
+        const int ox[2] = {(x & 7) << 6, ((x + 1) & 7) << 6},
+                  oy[2] = {(y & 7) << 3, ((y + 1) & 7) << 3}, oz[2] = {z & 7, (z + 1) & 7};
+#pragma GCC unroll 8
+        for (int i = 0; i < 8; ++i) {
+            const int ix = i >> 2, iy = (i >> 1) & 1, iz = i & 1;
+            const LeafRef& r = refs[(sx & ix) << 2 | (sy & iy) << 1 | (sz & iz)];
+            if (r.leaf == nullptr) {
+                seen[i] = false;
+                c[i] = 0.f;
+                continue;
+            }
+            const int n = ox[ix] | oy[iy] | oz[iz];
+            seen[i] = Seen(r, n);
+            c[i] = r.tsdf[n];
+        }
+        return Partial(c, seen, fx, fy, fz, value);
+    }
+
+   private:
+    /// Trilinear of corners c (bit 2 = x, bit 1 = y, bit 0 = z) over those seen, weights
+    /// renormalized; false when they carry less than kMinCellWeight.
+    bool Partial(const std::array<float, 8>& c,
+                 const std::array<bool, 8>& seen,
+                 float fx,
+                 float fy,
+                 float fz,
+                 float* value) const {
         unsigned all_seen = 1u;  // branch-free AND of the 8 flags
         for (int i = 0; i < 8; ++i) all_seen &= static_cast<unsigned>(seen[i]);
         if (all_seen) {
@@ -422,7 +452,6 @@ class RayMarcher {
         return true;
     }
 
-   private:
     /// Trilinear interpolation of corners c (index bit 2 = x, bit 1 = y, bit 0 = z).
     __attribute__((always_inline)) static float Lerp(const std::array<float, 8>& c,
                                                      float fx,
