@@ -542,7 +542,10 @@ class RayMarcher {
     const LeafIndex* index_;
     int cur_index_ = -1;  // index_ entry of the current leaf
     std::array<CacheEntry, kCacheSize> cache_;
-    openvdb::tree::ValueAccessor<const FloatTree> tacc_, wacc_;
+    // Not registered with their trees (IsSafe = false): a render reads a tree nothing changes
+    // while it runs, and a render makes some 370 marchers (one per parallel chunk), whose
+    // registering and releasing in the trees' shared tables showed in the render's time.
+    openvdb::tree::ValueAccessor<const FloatTree, false> tacc_, wacc_;
     const float inv_voxel_, min_w_;
     const bool use_weight_;
     Coord origin_;
@@ -596,7 +599,7 @@ void CollectFrustumLeaves(const TsdfVolume& volume,
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, nodes->size()),
         [&](const tbb::blocked_range<std::size_t>& r) {
-            openvdb::tree::ValueAccessor<const FloatTree> wacc(volume.weight().tree());
+            openvdb::tree::ValueAccessor<const FloatTree, false> wacc(volume.weight().tree());
             Eigen::Vector3f leaf_lo, leaf_hi;
             for (std::size_t k = r.begin(); k != r.end(); ++k) {
                 std::vector<FrustumLeaf>& mine = (*node_leaves)[k];
@@ -837,7 +840,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             if (color_tree) color.emplace(*color_tree);
         }
         RayMarcher march;
-        std::optional<openvdb::tree::ValueAccessor<const ColorTree>> color;
+        std::optional<openvdb::tree::ValueAccessor<const ColorTree, false>> color;
         std::size_t hits = 0, steps = 0;
     };
     // The crossing between za (trilinear f > 0) and zb (f <= 0), at most a voxel apart: the
