@@ -469,6 +469,29 @@ TEST(TsdfRaycaster, MinWeightIsHonoured) {
     EXPECT_EQ(Raycast(v, K, Pose::Identity(), o).hits, 0u);
 }
 
+TEST(TsdfRaycaster, AMinWeightBelowEveryWeightChangesNoDepth) {
+    // Fusion gives weight to exactly the voxels it activates, so a min_weight below every weight
+    // observes the same voxels through the weight grid as the default does through the TSDF's
+    // value mask: the samples (in one leaf, straddling leaves, with unobserved corners) and so
+    // every depth must be the same, bit for bit.
+    AnalyticScene scene = SphereOnWall();
+    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
+    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    const auto K = testing::SmallCamera(320, 240);
+    const TsdfVolume volume = Fuse(scene, K);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    for (const bool c2f : {true, false}) {
+        RaycastOptions mask, weight;
+        mask.coarse_to_fine = weight.coarse_to_fine = c2f;
+        mask.min_weight = 0.f;
+        weight.min_weight = 1e-30f;
+        const RaycastImage a = Raycast(volume, K, pose, mask), b = Raycast(volume, K, pose, weight);
+        ASSERT_GT(a.hits, 0.9 * K.width * K.height);
+        EXPECT_EQ(a.hits, b.hits) << "coarse_to_fine " << c2f;
+        EXPECT_EQ(cv::norm(a.depth, b.depth, cv::NORM_INF), 0.0) << "coarse_to_fine " << c2f;
+    }
+}
+
 TEST(TsdfRaycaster, FarFromTheOriginGivesTheSameDepth) {
     const AnalyticScene scene = SphereOnWall();
     const auto K = testing::SmallCamera(160, 120);
