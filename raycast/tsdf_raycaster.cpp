@@ -323,6 +323,7 @@ class RayMarcher {
         return TrilinearSlow(x, y, z, fx, fy, fz, value);
     }
 
+   private:
     /// Trilinear of cell (x, y, z) at (fx, fy, fz) in it, any case: some corners unobserved, the
     /// weight grid read, or the cell straddling leaves.
     __attribute__((noinline)) bool TrilinearSlow(
@@ -424,7 +425,6 @@ class RayMarcher {
         return Partial(c, seen, fx, fy, fz, value);
     }
 
-   private:
     /// Trilinear of corners c (bit 2 = x, bit 1 = y, bit 0 = z) over those seen, weights
     /// renormalized; false when they carry less than kMinCellWeight.
     bool Partial(const std::array<float, 8>& c,
