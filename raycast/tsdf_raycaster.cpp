@@ -303,19 +303,15 @@ class RayMarcher {
     __attribute__((always_inline)) bool Trilinear(const Eigen::Vector3f& p, float* value) {
         const int x = FloorInt(p.x()), y = FloorInt(p.y()), z = FloorInt(p.z());
         const float fx = p.x() - x, fy = p.y() - y, fz = p.z() - z;
-        // Inline: a cell inside one leaf with its 8 corners observed (the mask's words x and
-        // x + 1, bits s, s + 1, s + 8, s + 9). Anything else is out of line.
+        // Inline: a cell inside one leaf with its 8 corners observed. Anything else is out of
+        // line.
         if (!use_weight_ && (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7) {
             if (!Leaf(x, y, z)) return false;
             const int n = LeafOffset(x, y, z);
-            const auto& mask = cur_.leaf->getValueMask();
-            const int s = n & 63;
-            const std::uint64_t w0 = mask.getWord<std::uint64_t>(x & 7) >> s,
-                                w1 = mask.getWord<std::uint64_t>((x & 7) + 1) >> s;
-            if ((w0 & w1 & 0x303u) == 0x303u) {
-                static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
+            const std::array<std::uint64_t, 2> w = CellMaskWords(x, n);
+            if ((w[0] & w[1] & 0x303u) == 0x303u) {
                 std::array<float, 8> c;
-                for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kOff[i]];
+                for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kCornerOffset[i]];
                 *value = Lerp(c, fx, fy, fz) * inv_voxel_;
                 return true;
             }
@@ -324,6 +320,19 @@ class RayMarcher {
     }
 
    private:
+    /// Offsets in a leaf of the 8 corners of the cell at offset n there (bit 2 = x, bit 1 = y,
+    /// bit 0 = z), for a cell that does not straddle leaves.
+    static constexpr std::array<int, 8> kCornerOffset = {0, 1, 8, 9, 64, 65, 72, 73};
+
+    /// The current leaf's value-mask words of slabs x and x + 1 (x & 7 < 7), shifted so that bits
+    /// 0, 1, 8, 9 are the observed flags of the corners of the cell at offset n.
+    std::array<std::uint64_t, 2> CellMaskWords(int x, int n) const {
+        const auto& mask = cur_.leaf->getValueMask();
+        const int s = n & 63;
+        return {mask.getWord<std::uint64_t>(x & 7) >> s,
+                mask.getWord<std::uint64_t>((x & 7) + 1) >> s};
+    }
+
     /// Trilinear of cell (x, y, z) at (fx, fy, fz) in it, any case: some corners unobserved, the
     /// weight grid read, or the cell straddling leaves.
     __attribute__((noinline)) bool TrilinearSlow(
@@ -333,18 +342,14 @@ class RayMarcher {
         if ((x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7) {
             if (!Leaf(x, y, z)) return false;
             const int n = LeafOffset(x, y, z);
-            static constexpr std::array<int, 8> kOff = {0, 1, 8, 9, 64, 65, 72, 73};
-            for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kOff[i]];
+            for (int i = 0; i < 8; ++i) c[i] = cur_.tsdf[n + kCornerOffset[i]];
             if (!use_weight_) {
-                const auto& mask = cur_.leaf->getValueMask();
-                const int s = n & 63;
-                const std::uint64_t w0 = mask.getWord<std::uint64_t>(x & 7) >> s,
-                                    w1 = mask.getWord<std::uint64_t>((x & 7) + 1) >> s;
+                const std::array<std::uint64_t, 2> w = CellMaskWords(x, n);
                 for (int i = 0; i < 8; ++i) {
-                    seen[i] = (((i & 4) ? w1 : w0) >> (((i & 2) ? 8 : 0) + (i & 1))) & 1u;
+                    seen[i] = (w[i >> 2] >> (((i & 2) ? 8 : 0) + (i & 1))) & 1u;
                 }
             } else {
-                for (int i = 0; i < 8; ++i) seen[i] = Seen(cur_, n + kOff[i]);
+                for (int i = 0; i < 8; ++i) seen[i] = Seen(cur_, n + kCornerOffset[i]);
             }
             return Partial(c, seen, fx, fy, fz, value);
         }
