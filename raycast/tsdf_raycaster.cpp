@@ -34,6 +34,10 @@ constexpr float kUpFlatScale = 0.4f;
 // the flat tolerance still counts as flat along it when its mean second difference over twice the
 // spacing does not and its two neighbours' depths differ by at most this many voxels.
 constexpr float kFlatSteepVoxels = 3.f;
+// Samples a resolve's first bracket walks on when its samples lie on one side of the surface: the
+// fused surface's noise puts many crossings a voxel or two off the prediction, which a walk finds
+// for a fraction of a march's cost.
+constexpr int kBracketWalk = 2;
 
 /// floor() to int without a libm call.
 inline int FloorInt(float x) {
@@ -857,12 +861,16 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
     };
     // Brackets the crossing predicted at z_pred on the ray C + z D (h: half a voxel along it)
     // within half a voxel; if both samples fall on one side, once more around their secant's root
-    // (at most two voxels away). A bracket means the ray sees that surface: its crossing, else 0.
-    const auto bracket = [&](Task& t, const Eigen::Vector3f& D, float h, float z_pred) -> float {
+    // (at most two voxels away). If the samples then still lie on one side, up to `walk` more
+    // samples a voxel apart go on from them the way their sign says (away from the camera in
+    // front of the surface, towards it behind), each bracketing with the one before. A bracket
+    // means the ray sees that surface: its crossing, else 0.
+    const auto bracket = [&](Task& t, const Eigen::Vector3f& D, float h, float z_pred,
+                             int walk) -> float {
         float za = z_pred - h, zb = z_pred + h, fa = 0, fb = 0;
         for (int attempt = 0; attempt < 2; ++attempt) {
             if (!t.march.Trilinear(cam.C + za * D, &fa) || !t.march.Trilinear(cam.C + zb * D, &fb))
-                break;
+                return 0.f;
             t.steps += 2;
             if (fa > 0.f && fb <= 0.f) return refine(za, fa, zb, fb);
             if (fa == fb) break;
@@ -870,6 +878,21 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             if (!(std::abs(z0 - z_pred) <= 4.f * h)) break;
             za = z0 - h;
             zb = z0 + h;
+        }
+        const bool front = fa > 0.f && fb > 0.f, behind = fa <= 0.f && fb <= 0.f;
+        if (!front && !behind) return 0.f;  // + behind -: noise, or the far side of a surface
+        for (int k = 0; k < walk; ++k) {
+            const float zc = front ? zb + 2.f * h : za - 2.f * h;
+            float fc = 0;
+            if (!t.march.Trilinear(cam.C + zc * D, &fc)) return 0.f;
+            ++t.steps;
+            if (front) {
+                if (fc <= 0.f) return refine(zb, fb, zc, fc);
+                zb = zc, fb = fc;
+            } else {
+                if (fc > 0.f) return refine(zc, fc, za, fa);
+                za = zc, fa = fc;
+            }
         }
         return 0.f;
     };
@@ -940,7 +963,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
                 // resolve does), else scan from a voxel before to a voxel after in half-voxel
                 // steps, then take the secant.
                 const float h = 0.5f * z_per_voxel;
-                hit_z = bracket(t, D, h, prev_z + (z - prev_z) * prev_v / (prev_v - val));
+                hit_z = bracket(t, D, h, prev_z + (z - prev_z) * prev_v / (prev_v - val), 0);
                 if (hit_z > 0.f) break;
                 float za = 0, fa = 0, zb = 0, fb = 0;
                 bool found = false;
@@ -1047,7 +1070,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         };
         const Eigen::Vector3f D = cam.Direction(static_cast<float>(u), static_cast<float>(v));
         const float h = 0.5f / D.norm();  // half a voxel along the ray
-        float z = bracket(t, D, h, predict(0));
+        float z = bracket(t, D, h, predict(0), kBracketWalk);
         if (z > 0.f) return z;
         // An edge or curvature: march over the nearest surface's depths (nothing lies nearer than
         // the nearest corner's hit but a surface smaller than the grid spacing).
@@ -1059,7 +1082,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
         // Past it: the farther surface the corners saw, else a march over the rest (from a margin
         // before the first march's end, so that a crossing at the seam is not lost).
         if (count[1] > 0) {
-            z = bracket(t, D, h, predict(1));
+            z = bracket(t, D, h, predict(1), 0);
             if (z > 0.f) return z;
         }
         return cast(t, u, v, std::max(z_from, z_near_end - margin), z_hi);

@@ -69,6 +69,22 @@ TsdfVolume Fuse(const AnalyticScene& scene,
     return v;
 }
 
+/// The scene fused from three poses of the fan, with 1 cm of Gaussian noise (seeded) on every
+/// depth.
+TsdfVolume FuseNoisy(const AnalyticScene& scene, const PinholeIntrinsics& K, unsigned seed) {
+    TsdfVolume volume(Options());
+    std::mt19937 rng(seed);
+    std::normal_distribution<float> noise(0.f, 0.01f);
+    for (int i = 0; i < 3; ++i) {
+        DepthFrame f = Frame(scene, K, FanPose(i));
+        for (float& d : f.depth) {
+            if (d > 0.f) d += noise(rng);
+        }
+        volume.Integrate(f, nullptr);
+    }
+    return volume;
+}
+
 struct Errors {
     double median = 0, p99 = 0;
     std::size_t both = 0, only_truth = 0, only_cast = 0;
@@ -370,16 +386,7 @@ TEST(TsdfRaycaster, FlatInterpolationAveragesTheFusedNoise) {
     // point's test lets 0.37 of them), and they are closer to the truth than their own brackets.
     AnalyticScene scene = SphereOnWall();
     const auto K = testing::SmallCamera(640, 480);
-    TsdfVolume volume(Options());
-    std::mt19937 rng(7);
-    std::normal_distribution<float> noise(0.f, 0.01f);
-    for (int i = 0; i < 3; ++i) {
-        DepthFrame f = Frame(scene, K, FanPose(i));
-        for (float& d : f.depth) {
-            if (d > 0.f) d += noise(rng);
-        }
-        volume.Integrate(f, nullptr);
-    }
+    const TsdfVolume volume = FuseNoisy(scene, K, 7);
     const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
     RaycastOptions bracket_all;
     bracket_all.interpolate_flat_voxels = 0.f;
@@ -393,6 +400,33 @@ TEST(TsdfRaycaster, FlatInterpolationAveragesTheFusedNoise) {
     EXPECT_LE(ea.p99, eb.p99);
     EXPECT_LE(ea.only_truth, eb.only_truth + 0.001 * pixels);
     EXPECT_LE(ea.only_cast, eb.only_cast + 0.001 * pixels);
+}
+
+TEST(TsdfRaycaster, BracketsOnTheFusedNoiseAgreeWithTheFullMarch) {
+    // Fused with 1 cm of noise, the surface's crossings lie up to a voxel or two off the depths
+    // the grids predict, so many first brackets find both samples on one side and walk on, or
+    // march. Every pixel bracketed (no flat interpolation), the coarse-to-fine render must be as
+    // close to the truth as the full march from the camera, and where both hit, close to it.
+    AnalyticScene scene = SphereOnWall();
+    const auto K = testing::SmallCamera(640, 480);
+    const TsdfVolume volume = FuseNoisy(scene, K, 11);
+    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    RaycastOptions bracket_all, full;
+    bracket_all.interpolate_flat_voxels = 0.f;
+    full.coarse_to_fine = false;
+    const RaycastImage a = Raycast(volume, K, pose, bracket_all),
+                       b = Raycast(volume, K, pose, full);
+    const DepthImage truth = scene.Render(K, pose);
+    const Errors ea = Compare(a.depth, truth, /*skip_silhouettes=*/true),
+                 eb = Compare(b.depth, truth, /*skip_silhouettes=*/true);
+    const Errors ab = Compare(a.depth, b.depth);
+    const double pixels = static_cast<double>(K.width) * K.height;
+    EXPECT_LE(ea.median, eb.median);
+    EXPECT_LE(ea.p99, eb.p99);
+    EXPECT_LE(ea.only_truth, eb.only_truth + 0.001 * pixels);
+    EXPECT_LE(ea.only_cast, eb.only_cast + 0.001 * pixels);
+    EXPECT_GT(ab.both, 0.9 * pixels);
+    EXPECT_LE(ab.p99, 0.5 * kVoxel) << "median " << ab.median;
 }
 
 TEST(TsdfRaycaster, DenseLeafIndexAgreesWithTreeProbes) {
