@@ -880,7 +880,7 @@ RaycastImage TsdfRaycaster::Render(const PinholeIntrinsics& K,
             zb = z0 + h;
         }
         const bool front = fa > 0.f && fb > 0.f, behind = fa <= 0.f && fb <= 0.f;
-        if (!front && !behind) return 0.f;  // + behind -: noise, or the far side of a surface
+        if (!front && !behind) return 0.f;  // - then +: noise, or the ray leaving a surface
         for (int k = 0; k < walk; ++k) {
             const float zc = front ? zb + 2.f * h : za - 2.f * h;
             float fc = 0;
