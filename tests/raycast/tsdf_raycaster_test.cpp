@@ -43,6 +43,17 @@ AnalyticScene SphereOnWall() {
     return s;
 }
 
+/// SphereOnWall and two small spheres in front of the wall (12 px wide and more at 320x240).
+AnalyticScene SpheresOnWall() {
+    AnalyticScene s = SphereOnWall();
+    s.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
+    s.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    return s;
+}
+
+/// The pose most tests render from: off the fan's poses, looking at the scenes.
+Pose ViewPose() { return LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5)); }
+
 /// Pose i of the fan of poses the scenes are fused from, in front of them.
 Pose FanPose(int i) {
     const Eigen::Vector3d eye(-0.3 + 0.1 * i, 0.05 * std::sin(i), -0.2 + 0.03 * i);
@@ -297,10 +308,8 @@ TEST(TsdfRaycaster, CoarseToFineAgreesWithTheFullMarch) {
     // fused at 320x240, is rendered at 320x240, where the default coarse spacing is 4 pixels,
     // and at 640x480 (the same field of view), where it is 8: a grid pyramid one level deeper
     // at the same angle between coarse rays.
-    AnalyticScene scene = SphereOnWall();
-    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
-    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const AnalyticScene scene = SpheresOnWall();
+    const Pose pose = ViewPose();
     const TsdfVolume volume = Fuse(scene, testing::SmallCamera(320, 240));
     for (const auto& [w, h, spacing] : {std::tuple{320, 240, 4}, std::tuple{640, 480, 8}}) {
         SCOPED_TRACE(w);
@@ -322,7 +331,7 @@ TEST(TsdfRaycaster, FlatInterpolationStaysWithinItsToleranceOfTheBrackets) {
     // (8, 4, 2).
     AnalyticScene scene = SphereOnWall();
     scene.planes.push_back({Eigen::Vector3d(0.6, 0, -0.8), -0.8 * 1.7});
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const Pose pose = ViewPose();
     for (const auto& [w, h, spacing] : {std::tuple{320, 240, 4}, std::tuple{640, 480, 8}}) {
         SCOPED_TRACE(w);
         const auto K = testing::SmallCamera(w, h);
@@ -387,7 +396,7 @@ TEST(TsdfRaycaster, FlatInterpolationAveragesTheFusedNoise) {
     AnalyticScene scene = SphereOnWall();
     const auto K = testing::SmallCamera(640, 480);
     const TsdfVolume volume = FuseNoisy(scene, K, 7);
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const Pose pose = ViewPose();
     RaycastOptions bracket_all;
     bracket_all.interpolate_flat_voxels = 0.f;
     const RaycastImage a = Raycast(volume, K, pose), b = Raycast(volume, K, pose, bracket_all);
@@ -410,7 +419,7 @@ TEST(TsdfRaycaster, BracketsOnTheFusedNoiseAgreeWithTheFullMarch) {
     AnalyticScene scene = SphereOnWall();
     const auto K = testing::SmallCamera(640, 480);
     const TsdfVolume volume = FuseNoisy(scene, K, 11);
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const Pose pose = ViewPose();
     RaycastOptions bracket_all, full;
     bracket_all.interpolate_flat_voxels = 0.f;
     full.coarse_to_fine = false;
@@ -433,12 +442,10 @@ TEST(TsdfRaycaster, DenseLeafIndexAgreesWithTreeProbes) {
     // The dense leaf index only changes how empty space is crossed (a DDA over 8-voxel cells
     // instead of one tree probe per missing leaf): both walk the same samples inside the
     // observed boxes, so they find the same surfaces at the same depths.
-    AnalyticScene scene = SphereOnWall();
-    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
-    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    const AnalyticScene scene = SpheresOnWall();
     const auto K = testing::SmallCamera(320, 240);
     const TsdfVolume volume = Fuse(scene, K, /*color=*/true);
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const Pose pose = ViewPose();
     for (const bool c2f : {true, false}) {
         RaycastOptions dense, tree;
         dense.coarse_to_fine = tree.coarse_to_fine = c2f;
@@ -508,12 +515,10 @@ TEST(TsdfRaycaster, AMinWeightBelowEveryWeightChangesNoDepth) {
     // observes the same voxels through the weight grid as the default does through the TSDF's
     // value mask: the samples (in one leaf, straddling leaves, with unobserved corners) and so
     // every depth must be the same, bit for bit.
-    AnalyticScene scene = SphereOnWall();
-    scene.spheres.push_back({Eigen::Vector3d(-0.35, 0.15, 1.0), 0.02});
-    scene.spheres.push_back({Eigen::Vector3d(0.3, 0.25, 1.6), 0.05});
+    const AnalyticScene scene = SpheresOnWall();
     const auto K = testing::SmallCamera(320, 240);
     const TsdfVolume volume = Fuse(scene, K);
-    const Pose pose = LookAt(Eigen::Vector3d(0.05, 0.02, -0.05), Eigen::Vector3d(0, 0, 1.5));
+    const Pose pose = ViewPose();
     for (const bool c2f : {true, false}) {
         RaycastOptions mask, weight;
         mask.coarse_to_fine = weight.coarse_to_fine = c2f;
