@@ -51,6 +51,7 @@ struct BenchRaycastArgs {
     bool only_vantage = false;  // the coarse-to-fine raycaster alone (for profiling)
     float flat_voxels = RaycastOptions{}.interpolate_flat_voxels;  // for the default variants
     int coarse_spacing = RaycastOptions{}.coarse_spacing;          // for the coarse-to-fine ones
+    std::vector<float> flat_sweep;  // more 2-thread rows, one per flat tolerance (voxels)
 };
 
 double MsSince(Clock::time_point t0) {
@@ -239,12 +240,18 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
     };
     std::vector<DepthImage> reference;  // the raycaster's maps (2 threads, coarse-to-fine)
     struct Variant {
-        const char* suffix;
+        std::string suffix;
         bool coarse_to_fine, leaf_index;
         int threads;
         bool interpolate_flat = true;
+        float flat_voxels = -1.f;  // the flat tolerance; < 0: --flat-voxels
     };
     std::vector<Variant> variants = {{"", true, true, 1}, {"", true, true, 2}};
+    for (const float f : a.flat_sweep) {  // run time against error, in the same run
+        std::ostringstream name;
+        name << " (flat tolerance " << f << " voxels)";
+        variants.push_back({name.str(), true, true, 2, true, f});
+    }
     if (!a.only_vantage) {
         variants.push_back(
             {" (every pixel bracketed, no flat interpolation)", true, true, 2, false});
@@ -258,7 +265,8 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         RaycastOptions ro;
         ro.coarse_to_fine = var.coarse_to_fine;
         if (!var.leaf_index) ro.max_leaf_index_cells = 0;
-        ro.interpolate_flat_voxels = var.interpolate_flat ? a.flat_voxels : 0.f;
+        const float flat = var.flat_voxels >= 0.f ? var.flat_voxels : a.flat_voxels;
+        ro.interpolate_flat_voxels = var.interpolate_flat ? flat : 0.f;
         ro.coarse_spacing = a.coarse_spacing;
         std::vector<double> ms;
         std::vector<DepthImage> maps;
@@ -281,12 +289,12 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
                             {"threads", var.threads},
                             {"ms_median", Median(ms)},
                             {"ms_p90", Quantile(ms, 0.9)},
+                            {"interpolate_flat_voxels", ro.interpolate_flat_voxels},
                             {"steps_per_pixel", steps / frames.size()},
                             {"interpolated_fraction", interpolated / frames.size()}};
         e.update(accuracy(maps));
         engines.push_back(e);
-        if (var.coarse_to_fine && var.leaf_index && var.interpolate_flat && var.threads == 2)
-            reference = maps;
+        if (var.suffix.empty() && var.threads == 2) reference = maps;
     }
     if (!a.only_vantage) {  // OSMesa mesh renderer on the marching-cubes mesh.
         const auto t0 = Clock::now();
@@ -449,6 +457,11 @@ void RegisterBenchRaycast(CLI::App& bench, CommandSet& set) {
                     "RaycastOptions::interpolate_flat_voxels of the rows with flat interpolation "
                     "(run time against error)")
         ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--flat-sweep", args->flat_sweep,
+                    "More rows of the raycaster at 2 threads, one per flat tolerance in voxels "
+                    "(comma-separated, e.g. 0.5,1,2): run time against error in one run")
+        ->delimiter(',')
         ->check(CLI::NonNegativeNumber);
     cmd->add_option("--coarse-spacing", args->coarse_spacing,
                     "RaycastOptions::coarse_spacing: pixels between the coarse pass's rays (4, "

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <sstream>
@@ -425,6 +426,27 @@ TEST(Cli, BenchRaycastScoresEveryEngineAgainstTheGroundTruth) {
         EXPECT_EQ((*one)[k], (*two)[k]) << k;  // deterministic in the thread count
     EXPECT_EQ(Vantage("bench raycast " + args + dir.file("b2") + " --repeats 0").code, 2);
     EXPECT_EQ(Vantage("bench raycast " + args + dir.file("b3") + " --flat-voxels -1").code, 2);
+
+    // --flat-sweep: one more 2-thread row per tolerance, each rendered at its own tolerance.
+    const CliRun sweep =
+        Vantage("bench raycast " + args + dir.file("b4") + " --only-vantage --flat-sweep 0,1.5");
+    ASSERT_EQ(sweep.code, 0) << sweep.out;
+    std::ifstream sin(dir.file("b4/raycast.json"));
+    const nlohmann::json js = nlohmann::json::parse(sin);
+    std::map<std::string, nlohmann::json> rows;
+    for (const auto& e : js["engines"]) rows[e["engine"].get<std::string>()] = e;
+    ASSERT_EQ(rows.size(), 3u) << js.dump();  // the default rows share their name
+    const nlohmann::json& none = rows["vantage raycast (flat tolerance 0 voxels)"];
+    const nlohmann::json& wide = rows["vantage raycast (flat tolerance 1.5 voxels)"];
+    ASSERT_TRUE(none.is_object() && wide.is_object()) << js.dump();
+    EXPECT_EQ(none["threads"], 2);
+    EXPECT_DOUBLE_EQ(none["interpolate_flat_voxels"].get<double>(), 0.0);
+    EXPECT_DOUBLE_EQ(wide["interpolate_flat_voxels"].get<double>(), 1.5);
+    EXPECT_EQ(none["interpolated_fraction"].get<double>(), 0.0);  // every pixel bracketed
+    EXPECT_GT(wide["interpolated_fraction"].get<double>(), 0.3);
+    EXPECT_DOUBLE_EQ(rows["vantage raycast"]["interpolate_flat_voxels"].get<double>(), 0.5);
+    EXPECT_NE(sweep.out.find("flat tolerance 1.5 voxels"), std::string::npos) << sweep.out;
+    EXPECT_EQ(Vantage("bench raycast " + args + dir.file("b5") + " --flat-sweep 1,-1").code, 2);
 }
 
 }  // namespace
