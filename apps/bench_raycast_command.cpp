@@ -243,18 +243,16 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         std::string suffix;
         bool coarse_to_fine, leaf_index;
         int threads;
-        bool interpolate_flat = true;
-        float flat_voxels = -1.f;  // the flat tolerance; < 0: --flat-voxels
+        float flat_voxels = -1.f;  // the flat tolerance; < 0: --flat-voxels, 0: none
     };
     std::vector<Variant> variants = {{"", true, true, 1}, {"", true, true, 2}};
     for (const float f : a.flat_sweep) {  // run time against error, in the same run
         std::ostringstream name;
         name << " (flat tolerance " << f << " voxels)";
-        variants.push_back({name.str(), true, true, 2, true, f});
+        variants.push_back({name.str(), true, true, 2, f});
     }
     if (!a.only_vantage) {
-        variants.push_back(
-            {" (every pixel bracketed, no flat interpolation)", true, true, 2, false});
+        variants.push_back({" (every pixel bracketed, no flat interpolation)", true, true, 2, 0.f});
         variants.push_back({" (tree probes, no leaf index)", true, false, 2});
         variants.push_back({" (no coarse pass)", false, true, 1});
         variants.push_back({" (no coarse pass)", false, true, 2});
@@ -265,8 +263,7 @@ nlohmann::json RunBenchRaycast(const BenchRaycastArgs& a) {
         RaycastOptions ro;
         ro.coarse_to_fine = var.coarse_to_fine;
         if (!var.leaf_index) ro.max_leaf_index_cells = 0;
-        const float flat = var.flat_voxels >= 0.f ? var.flat_voxels : a.flat_voxels;
-        ro.interpolate_flat_voxels = var.interpolate_flat ? flat : 0.f;
+        ro.interpolate_flat_voxels = var.flat_voxels >= 0.f ? var.flat_voxels : a.flat_voxels;
         ro.coarse_spacing = a.coarse_spacing;
         std::vector<double> ms;
         std::vector<DepthImage> maps;
